@@ -1,0 +1,298 @@
+//! One step of the BEM scheme (paper eqs. 18 and 27) solved by Newton's method.
+//!
+//! With the mid-point rule v_{n+1} = 2(q_{n+1} − q_n)/Δt − v_n (eq. 4) the velocities are
+//! eliminated, and the unknowns are x = [q_{n+1}, λ̄]. Dividing the momentum balance of eq. (27)
+//! by Δt gives the residual
+//!
+//! r_q = (2/Δt²) M (q_{n+1} − q_n − Δt v_n) + ∇̄V(q_n, q_{n+1}) + G(q_n, q_{n+1})ᵀ λ̄ − F_D − F_in,
+//! r_Φ = Φ(q_{n+1}),
+//!
+//! where F_D are the dissipative step forces (joint friction, dampers) and F_in the prescribed
+//! inputs at t_{n+1/2}. The Newton matrix is assembled analytically from the elements.
+//!
+//! Convergence is judged on a scaled residual: each momentum row is turned into a coordinate
+//! error by the factor Δt²/(2 M_ii) (for massless augmented angles the mean body mass is used),
+//! the constraint rows are taken as they are, and the maximum is compared with
+//! `tolerance · max(1, |q|∞)`. Near round-off the residual stagnates; a step whose residual is
+//! below `stagnation_tolerance · max(1, |q|∞)` and no longer decreases tenfold per iteration is
+//! accepted as converged.
+
+use crate::linalg::{DenseMatrix, FaerDenseLu, LinearSolver, Offset, Sink};
+use crate::model::System;
+
+/// Newton settings of the BEM step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewtonSettings {
+    /// Convergence tolerance on the scaled residual, relative to max(1, |q|∞).
+    pub tolerance: f64,
+    /// Residual level below which stagnation counts as convergence at round-off.
+    pub stagnation_tolerance: f64,
+    pub max_iterations: usize,
+}
+
+impl Default for NewtonSettings {
+    fn default() -> Self {
+        Self {
+            tolerance: 1e-14,
+            stagnation_tolerance: 1e-9,
+            max_iterations: 30,
+        }
+    }
+}
+
+/// Why a step failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "Newton failed at step {step} (t = {time:.6} s): {reason} after {iterations} iterations, scaled residual {residual:.3e}"
+)]
+pub struct StepError {
+    pub step: usize,
+    pub time: f64,
+    pub iterations: usize,
+    pub residual: f64,
+    pub reason: String,
+}
+
+/// The converged step.
+#[derive(Debug, Clone)]
+pub struct StepSolution {
+    pub q: Vec<f64>,
+    pub v: Vec<f64>,
+    pub lambda: Vec<f64>,
+    pub iterations: usize,
+    pub residual: f64,
+}
+
+/// State at t_n from which a step starts.
+#[derive(Debug, Clone, Copy)]
+pub struct StepStart<'a> {
+    pub step: usize,
+    pub t: f64,
+    pub dt: f64,
+    pub q: &'a [f64],
+    pub v: &'a [f64],
+}
+
+/// Newton solver for BEM steps of one system.
+pub struct BemStepper<'s> {
+    pub system: &'s System,
+    pub settings: NewtonSettings,
+    solver: Box<dyn LinearSolver + 's>,
+    residual_scale: Vec<f64>,
+    matrix: DenseMatrix,
+}
+
+impl<'s> BemStepper<'s> {
+    pub fn new(system: &'s System, settings: NewtonSettings) -> Self {
+        let n = system.dim();
+        let m = system.constraint_count();
+        let positive: Vec<f64> = system.mass.iter().copied().filter(|&x| x > 0.0).collect();
+        let mean = if positive.is_empty() {
+            1.0
+        } else {
+            positive.iter().sum::<f64>() / positive.len() as f64
+        };
+        let residual_scale = system
+            .mass
+            .iter()
+            .map(|&x| 1.0 / (2.0 * if x > 0.0 { x } else { mean }))
+            .collect();
+        Self {
+            system,
+            settings,
+            solver: Box::new(FaerDenseLu),
+            residual_scale,
+            matrix: DenseMatrix::zeros(n + m, n + m),
+        }
+    }
+
+    /// r(x) of the step for x = [q_{n+1}, λ̄].
+    pub fn residual(&self, start: &StepStart, x: &[f64]) -> Vec<f64> {
+        let sys = self.system;
+        let n = sys.dim();
+        let (q0, v0, dt) = (start.q, start.v, start.dt);
+        let (q1, lambda) = x.split_at(n);
+        let t_mid = start.t + 0.5 * dt;
+        let mut r = vec![0.0; x.len()];
+        let (rq, rc) = r.split_at_mut(n);
+        for i in 0..n {
+            rq[i] = 2.0 * sys.mass[i] * (q1[i] - q0[i] - dt * v0[i]) / (dt * dt);
+        }
+        for p in &sys.potentials {
+            p.add_discrete_gradient(q0, q1, rq);
+        }
+        let mut loads = vec![0.0; n];
+        for d in &sys.dissipators {
+            d.add_force(q0, q1, dt, &mut loads);
+        }
+        for f in &sys.inputs {
+            f.add_force(t_mid, q0, q1, &mut loads);
+        }
+        rq.iter_mut().zip(&loads).for_each(|(r, l)| *r -= l);
+        let mut gt_lambda = TransposeTimes {
+            lambda,
+            out: vec![0.0; n],
+        };
+        sys.for_each_constraint(|row, c| {
+            let mut sink = Offset {
+                inner: &mut gt_lambda,
+                row,
+                col: 0,
+            };
+            c.discrete_jacobian(q0, q1, &mut sink);
+            c.value(q1, &mut rc[row..row + c.len()]);
+        });
+        rq.iter_mut().zip(&gt_lambda.out).for_each(|(r, g)| *r += g);
+        r
+    }
+
+    /// The Newton matrix ∂r/∂x at x.
+    pub fn assemble_matrix(&self, start: &StepStart, x: &[f64], a: &mut DenseMatrix) {
+        let sys = self.system;
+        let n = sys.dim();
+        let (q0, dt) = (start.q, start.dt);
+        let (q1, lambda) = x.split_at(n);
+        let t_mid = start.t + 0.5 * dt;
+        a.clear();
+        for i in 0..n {
+            a.add(i, i, 2.0 * sys.mass[i] / (dt * dt));
+        }
+        for p in &sys.potentials {
+            p.add_discrete_gradient_derivative(q0, q1, a);
+        }
+        let mut negated = Negate { inner: a };
+        for d in &sys.dissipators {
+            d.add_force_derivative(q0, q1, dt, &mut negated);
+        }
+        for f in &sys.inputs {
+            f.add_force_derivative(t_mid, q0, q1, &mut negated);
+        }
+        sys.for_each_constraint(|row, c| {
+            let l = &lambda[row..row + c.len()];
+            c.discrete_jacobian_transpose_derivative(q0, q1, l, a);
+            c.discrete_jacobian(
+                q0,
+                q1,
+                &mut Transposed {
+                    inner: a,
+                    row: 0,
+                    col: n + row,
+                },
+            );
+            c.jacobian(
+                q1,
+                &mut Offset {
+                    inner: a,
+                    row: n + row,
+                    col: 0,
+                },
+            );
+        });
+    }
+
+    /// The scaled residual norm used for convergence.
+    pub fn scaled_norm(&self, start: &StepStart, r: &[f64]) -> f64 {
+        let n = self.system.dim();
+        let dt2 = start.dt * start.dt;
+        let momentum = r[..n]
+            .iter()
+            .zip(&self.residual_scale)
+            .map(|(x, s)| (x * s * dt2).abs());
+        let constraints = r[n..].iter().map(|x| x.abs());
+        momentum.chain(constraints).fold(0.0, f64::max)
+    }
+
+    /// Solves one step from the guesses `q_guess` and `lambda_guess`.
+    pub fn step(
+        &mut self,
+        start: &StepStart,
+        q_guess: &[f64],
+        lambda_guess: &[f64],
+    ) -> Result<StepSolution, StepError> {
+        let n = self.system.dim();
+        let mut x: Vec<f64> = q_guess.iter().chain(lambda_guess).copied().collect();
+        let scale = |x: &[f64]| x[..n].iter().fold(1.0_f64, |m, v| m.max(v.abs()));
+        let fail = |iterations, residual, reason: &str| StepError {
+            step: start.step,
+            time: start.t + start.dt,
+            iterations,
+            residual,
+            reason: reason.to_string(),
+        };
+        let mut r = self.residual(start, &x);
+        let mut norm = self.scaled_norm(start, &r);
+        let mut previous = f64::INFINITY;
+        for iteration in 0..=self.settings.max_iterations {
+            if !norm.is_finite() {
+                return Err(fail(iteration, norm, "non-finite residual"));
+            }
+            let level = scale(&x);
+            let stagnated =
+                norm <= self.settings.stagnation_tolerance * level && norm > 0.1 * previous;
+            if norm <= self.settings.tolerance * level || stagnated {
+                let q1 = x[..n].to_vec();
+                let v1 = (0..n)
+                    .map(|i| 2.0 * (q1[i] - start.q[i]) / start.dt - start.v[i])
+                    .collect();
+                return Ok(StepSolution {
+                    q: q1,
+                    v: v1,
+                    lambda: x[n..].to_vec(),
+                    iterations: iteration,
+                    residual: norm,
+                });
+            }
+            if iteration == self.settings.max_iterations {
+                break;
+            }
+            let mut a = std::mem::replace(&mut self.matrix, DenseMatrix::zeros(0, 0));
+            self.assemble_matrix(start, &x, &mut a);
+            let dx = self.solver.solve(&a, &r);
+            self.matrix = a;
+            let Some(dx) = dx else {
+                return Err(fail(iteration, norm, "singular Newton matrix"));
+            };
+            x.iter_mut().zip(&dx).for_each(|(xi, d)| *xi -= d);
+            previous = norm;
+            r = self.residual(start, &x);
+            norm = self.scaled_norm(start, &r);
+        }
+        Err(fail(self.settings.max_iterations, norm, "no convergence"))
+    }
+}
+
+/// Accumulates Gᵀλ from entries of G.
+struct TransposeTimes<'a> {
+    lambda: &'a [f64],
+    out: Vec<f64>,
+}
+
+impl Sink for TransposeTimes<'_> {
+    fn add(&mut self, row: usize, col: usize, value: f64) {
+        self.out[col] += value * self.lambda[row];
+    }
+}
+
+/// Writes entry (i, j) of a block to (col + j, row + i) of the inner sink.
+struct Transposed<'a> {
+    inner: &'a mut dyn Sink,
+    row: usize,
+    col: usize,
+}
+
+impl Sink for Transposed<'_> {
+    fn add(&mut self, row: usize, col: usize, value: f64) {
+        self.inner.add(self.row + col, self.col + row, value);
+    }
+}
+
+/// Adds −value.
+struct Negate<'a> {
+    inner: &'a mut dyn Sink,
+}
+
+impl Sink for Negate<'_> {
+    fn add(&mut self, row: usize, col: usize, value: f64) {
+        self.inner.add(row, col, -value);
+    }
+}

@@ -1,0 +1,87 @@
+//! A built mechanism: the assembled [`System`] plus what is needed to report on it (which
+//! coordinates belong to which body, particle and joint angle) and its initial state.
+
+use crate::model::System;
+use crate::model::body::PlanarBody;
+use crate::model::particle::Particle;
+
+/// An augmented joint angle Θ and the joint it belongs to.
+#[derive(Debug, Clone)]
+pub struct JointAngle {
+    pub joint: String,
+    pub coordinate: usize,
+}
+
+/// The model of a run.
+#[derive(Default)]
+pub struct Mechanism {
+    pub system: System,
+    pub bodies: Vec<PlanarBody>,
+    pub particles: Vec<Particle>,
+    pub angles: Vec<JointAngle>,
+    pub q0: Vec<f64>,
+    pub v0: Vec<f64>,
+}
+
+impl Mechanism {
+    /// Column names of `states.csv` after `t`: every augmented angle, every body's centre of
+    /// mass, every particle coordinate.
+    pub fn state_columns(&self) -> Vec<String> {
+        let mut cols: Vec<String> = self.angles.iter().map(|a| a.joint.clone()).collect();
+        for b in &self.bodies {
+            cols.push(format!("{}.x", b.name));
+            cols.push(format!("{}.y", b.name));
+        }
+        for p in &self.particles {
+            cols.extend(p.coordinate_names());
+        }
+        cols
+    }
+
+    /// The values of [`Mechanism::state_columns`] at q.
+    pub fn state_values(&self, q: &[f64]) -> Vec<f64> {
+        let mut row: Vec<f64> = self.angles.iter().map(|a| q[a.coordinate]).collect();
+        for b in &self.bodies {
+            row.push(q[b.offset]);
+            row.push(q[b.offset + 1]);
+        }
+        for p in &self.particles {
+            row.extend_from_slice(&q[p.offset..p.offset + p.dim]);
+        }
+        row
+    }
+
+    pub fn body(&self, name: &str) -> Option<&PlanarBody> {
+        self.bodies.iter().find(|b| b.name == name)
+    }
+
+    pub fn angle(&self, joint: &str) -> Option<&JointAngle> {
+        self.angles.iter().find(|a| a.joint == joint)
+    }
+
+    /// Total linear momentum Σ M φ̇ + Σ m ẋ (planar parts).
+    pub fn linear_momentum(&self, v: &[f64]) -> [f64; 2] {
+        let mut p = [0.0; 2];
+        for b in &self.bodies {
+            let pb = b.linear_momentum(v);
+            p[0] += pb.x;
+            p[1] += pb.y;
+        }
+        for part in &self.particles {
+            for (i, pi) in p.iter_mut().enumerate().take(part.dim) {
+                *pi += part.mass * v[part.offset + i];
+            }
+        }
+        p
+    }
+
+    /// Total angular momentum about the origin (bodies and planar particles).
+    pub fn angular_momentum(&self, q: &[f64], v: &[f64]) -> f64 {
+        let mut l: f64 = self.bodies.iter().map(|b| b.angular_momentum(q, v)).sum();
+        for p in self.particles.iter().filter(|p| p.dim >= 2) {
+            let o = p.offset;
+            l += p.mass * (q[o] * v[o + 1] - q[o + 1] * v[o]);
+        }
+        l
+    }
+}

@@ -1,0 +1,133 @@
+//! Augmented joint angle (coordinate augmentation, paper Secs. 3.4 and 4.3, eqs. 33-41).
+//!
+//! The joint angle Θ is an extra coordinate, tied to the directors by one constraint of product
+//! form Φ = a(q) sin Θ − b(q) cos Θ, with a = u_A·u_B and b = u_A × u_B for a reference vector
+//! u_A on the first body (or fixed in the ground) and u_B on the second body. Since
+//! a = |u_A||u_B| cos α and b = |u_A||u_B| sin α with α the angle from u_A to u_B,
+//! Φ = |u_A||u_B| sin(Θ − α): Θ is the angle from u_A to u_B, counter-clockwise, up to π; the
+//! initial value picks the branch.
+//!
+//! The discrete Jacobian follows from the exact product rule with averages (NOTES.md on
+//! eq. 41): Φ₁ − Φ₀ = ā Δs + s̄ Δa − b̄ Δc − c̄ Δb with s = sin Θ, c = cos Θ,
+//! Δa = ∇a(q_{n+1/2})·Δq (a is at most quadratic), Δs = cos Θ_m sinc(h) ΔΘ and
+//! Δc = −sin Θ_m sinc(h) ΔΘ, where Θ_m is the mid-point angle and h = ΔΘ/2. Writing the
+//! difference quotients through sinc(h) = sin h / h avoids dividing tiny differences.
+
+use super::Constraint;
+use crate::linalg::Sink;
+use crate::quadratic::{Quadratic, midpoint};
+
+/// sin h / h, with its limit 1 at h = 0.
+pub fn sinc(h: f64) -> f64 {
+    if h.abs() < 1e-6 {
+        1.0 - h * h / 6.0
+    } else {
+        h.sin() / h
+    }
+}
+
+/// d/dh (sin h / h), by its series where the closed form cancels.
+pub fn sinc_derivative(h: f64) -> f64 {
+    if h.abs() < 0.1 {
+        let h2 = h * h;
+        h * (-1.0 / 3.0 + h2 * (1.0 / 30.0 + h2 * (-1.0 / 840.0 + h2 / 45360.0)))
+    } else {
+        (h * h.cos() - h.sin()) / (h * h)
+    }
+}
+
+/// The constraint Φ = a(q) sin Θ − b(q) cos Θ on the augmented coordinate `theta`.
+#[derive(Debug, Clone)]
+pub struct AugmentedAngle {
+    pub name: String,
+    pub theta: usize,
+    /// a = u_A·u_B.
+    pub a: Quadratic,
+    /// b = u_A × u_B.
+    pub b: Quadratic,
+}
+
+impl AugmentedAngle {
+    /// Θ measured from the vector `ua` to the vector `ub` (affine functions of q).
+    pub fn between(name: &str, theta: usize, ua: &[Quadratic], ub: &[Quadratic]) -> Self {
+        Self {
+            name: format!("{name} (angle)"),
+            theta,
+            a: Quadratic::dot(ua, ub),
+            b: Quadratic::cross2(ua, ub),
+        }
+    }
+
+    /// The angle α from u_A to u_B in the configuration q, in (−π, π].
+    pub fn geometric_angle(&self, q: &[f64]) -> f64 {
+        self.b.value(q).atan2(self.a.value(q))
+    }
+}
+
+impl Constraint for AugmentedAngle {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn len(&self) -> usize {
+        1
+    }
+
+    fn value(&self, q: &[f64], out: &mut [f64]) {
+        let t = q[self.theta];
+        out[0] = self.a.value(q) * t.sin() - self.b.value(q) * t.cos();
+    }
+
+    fn jacobian(&self, q: &[f64], sink: &mut dyn Sink) {
+        let (s, c) = q[self.theta].sin_cos();
+        self.a.add_gradient_row(q, s, 0, sink);
+        self.b.add_gradient_row(q, -c, 0, sink);
+        sink.add(0, self.theta, self.a.value(q) * c + self.b.value(q) * s);
+    }
+
+    fn discrete_jacobian(&self, q0: &[f64], q1: &[f64], sink: &mut dyn Sink) {
+        let qm = midpoint(q0, q1);
+        let (t0, t1) = (q0[self.theta], q1[self.theta]);
+        let (s_bar, c_bar) = (0.5 * (t0.sin() + t1.sin()), 0.5 * (t0.cos() + t1.cos()));
+        let a_bar = 0.5 * (self.a.value(q0) + self.a.value(q1));
+        let b_bar = 0.5 * (self.b.value(q0) + self.b.value(q1));
+        let (sm, cm) = (0.5 * (t0 + t1)).sin_cos();
+        let sc = sinc(0.5 * (t1 - t0));
+        self.a.add_gradient_row(&qm, s_bar, 0, sink);
+        self.b.add_gradient_row(&qm, -c_bar, 0, sink);
+        // a and b do not depend on Θ: the Θ column carries only ā Δs/ΔΘ − b̄ Δc/ΔΘ.
+        sink.add(0, self.theta, (a_bar * cm + b_bar * sm) * sc);
+    }
+
+    fn discrete_jacobian_transpose_derivative(
+        &self,
+        q0: &[f64],
+        q1: &[f64],
+        lambda: &[f64],
+        sink: &mut dyn Sink,
+    ) {
+        let l = lambda[0];
+        let qm = midpoint(q0, q1);
+        let th = self.theta;
+        let (t0, t1) = (q0[th], q1[th]);
+        let (s1, c1) = t1.sin_cos();
+        let (s_bar, c_bar) = (0.5 * (t0.sin() + s1), 0.5 * (t0.cos() + c1));
+        let a_bar = 0.5 * (self.a.value(q0) + self.a.value(q1));
+        let b_bar = 0.5 * (self.b.value(q0) + self.b.value(q1));
+        let (sm, cm) = (0.5 * (t0 + t1)).sin_cos();
+        let h = 0.5 * (t1 - t0);
+        let (sc, dsc) = (sinc(h), sinc_derivative(h));
+
+        // q-rows: λ (s̄ ∇a(q_m) − c̄ ∇b(q_m))
+        self.a.add_hessian(0.5 * l * s_bar, sink);
+        self.b.add_hessian(-0.5 * l * c_bar, sink);
+        self.a.add_gradient_col(&qm, 0.5 * l * c1, th, sink);
+        self.b.add_gradient_col(&qm, 0.5 * l * s1, th, sink);
+
+        // Θ-row: λ (ā cos Θ_m + b̄ sin Θ_m) sinc(h)
+        self.a.add_gradient_row(q1, 0.5 * l * cm * sc, th, sink);
+        self.b.add_gradient_row(q1, 0.5 * l * sm * sc, th, sink);
+        let d_theta = 0.5 * (b_bar * cm - a_bar * sm) * sc + 0.5 * (a_bar * cm + b_bar * sm) * dsc;
+        sink.add(th, th, l * d_theta);
+    }
+}

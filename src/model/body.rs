@@ -1,0 +1,126 @@
+//! Planar rigid body in the rotationless (director) formulation (paper Sec. 3.3, in the plane).
+//!
+//! Coordinates q = [φ, d1, d2] ∈ ℝ⁶: centre of mass φ and two orthonormal directors. A
+//! body-fixed point X = (X1, X2) is at x = φ + X1 d1 + X2 d2 (eq. 20). The mass matrix is the
+//! constant diag(M I, E1 I, E2 I) (eq. 24) with E_I = ∫ρ X_I² dV the principal values of the
+//! Euler tensor; the moment of inertia about the centre of mass is E1 + E2.
+
+use nalgebra::{Rotation2, Vector2};
+
+use super::holonomic::QuadraticConstraint;
+use crate::quadratic::Quadratic;
+
+/// A planar rigid body occupying coordinates `offset..offset + 6`.
+#[derive(Debug, Clone)]
+pub struct PlanarBody {
+    pub name: String,
+    pub offset: usize,
+    pub mass: f64,
+    /// Euler tensor values E1, E2 [kg m²].
+    pub euler: [f64; 2],
+}
+
+/// Position, orientation and velocities of a planar body, from which its coordinates follow.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanarPose {
+    pub position: Vector2<f64>,
+    /// Angle of d1 from e1, counter-clockwise [rad]; d2 is d1 turned by +90°.
+    pub angle: f64,
+    pub velocity: Vector2<f64>,
+    pub omega: f64,
+}
+
+impl PlanarBody {
+    pub const COORDINATES: usize = 6;
+
+    /// Diagonal of the body's block of the mass matrix.
+    pub fn masses(&self) -> [f64; 6] {
+        let [e1, e2] = self.euler;
+        [self.mass, self.mass, e1, e1, e2, e2]
+    }
+
+    pub fn coordinate_names(&self) -> Vec<String> {
+        ["x", "y", "d1x", "d1y", "d2x", "d2y"]
+            .iter()
+            .map(|c| format!("{}.{c}", self.name))
+            .collect()
+    }
+
+    fn coord(&self, k: usize) -> Quadratic {
+        Quadratic::coordinate(self.offset + k, 1.0)
+    }
+
+    /// The body-fixed vector u1 d1 + u2 d2 as affine functions of q.
+    pub fn vector(&self, u: [f64; 2]) -> [Quadratic; 2] {
+        [0, 1].map(|i| {
+            self.coord(2 + i)
+                .scaled(u[0])
+                .plus(&self.coord(4 + i).scaled(u[1]))
+        })
+    }
+
+    /// The body-fixed point X: x = φ + X1 d1 + X2 d2 (eq. 20).
+    pub fn point(&self, x: [f64; 2]) -> [Quadratic; 2] {
+        let v = self.vector(x);
+        [0, 1].map(|i| self.coord(i).plus(&v[i]))
+    }
+
+    /// Internal constraints: ½(d1·d1 − 1), ½(d2·d2 − 1), d1·d2 (eq. 22 in the plane).
+    pub fn internal_constraints(&self) -> QuadraticConstraint {
+        let d1 = [self.coord(2), self.coord(3)];
+        let d2 = [self.coord(4), self.coord(5)];
+        let half_norm = |d: &[Quadratic]| {
+            Quadratic::dot(d, d)
+                .scaled(0.5)
+                .plus(&Quadratic::constant(-0.5))
+        };
+        QuadraticConstraint {
+            name: format!("{} (rigidity)", self.name),
+            functions: vec![half_norm(&d1), half_norm(&d2), Quadratic::dot(&d1, &d2)],
+        }
+    }
+
+    /// Coordinates and velocities of the body in the given pose.
+    pub fn state(&self, pose: &PlanarPose) -> ([f64; 6], [f64; 6]) {
+        let r = Rotation2::new(pose.angle);
+        let d1 = r * Vector2::x();
+        let d2 = r * Vector2::y();
+        // ḋ = ω × d in the plane: ω (−d_y, d_x)
+        let rate = |d: Vector2<f64>| Vector2::new(-d.y, d.x) * pose.omega;
+        let (d1v, d2v) = (rate(d1), rate(d2));
+        let q = [pose.position.x, pose.position.y, d1.x, d1.y, d2.x, d2.y];
+        let v = [pose.velocity.x, pose.velocity.y, d1v.x, d1v.y, d2v.x, d2v.y];
+        (q, v)
+    }
+
+    /// Centre of mass φ.
+    pub fn centre(&self, q: &[f64]) -> Vector2<f64> {
+        Vector2::new(q[self.offset], q[self.offset + 1])
+    }
+
+    /// Angle of d1 from e1 [rad], in (−π, π].
+    pub fn angle(&self, q: &[f64]) -> f64 {
+        q[self.offset + 3].atan2(q[self.offset + 2])
+    }
+
+    /// World position of the body-fixed point X.
+    pub fn point_position(&self, q: &[f64], x: [f64; 2]) -> Vector2<f64> {
+        let o = self.offset;
+        Vector2::new(
+            q[o] + x[0] * q[o + 2] + x[1] * q[o + 4],
+            q[o + 1] + x[0] * q[o + 3] + x[1] * q[o + 5],
+        )
+    }
+
+    /// Linear momentum M φ̇.
+    pub fn linear_momentum(&self, v: &[f64]) -> Vector2<f64> {
+        self.centre(v) * self.mass
+    }
+
+    /// Angular momentum about the origin: M φ × φ̇ + E1 d1 × ḋ1 + E2 d2 × ḋ2.
+    pub fn angular_momentum(&self, q: &[f64], v: &[f64]) -> f64 {
+        let o = self.offset;
+        let cross = |k: usize| q[o + k] * v[o + k + 1] - q[o + k + 1] * v[o + k];
+        self.mass * cross(0) + self.euler[0] * cross(2) + self.euler[1] * cross(4)
+    }
+}

@@ -1,0 +1,153 @@
+//! The mechanism model: coordinates, mass matrix and the elements acting on them.
+//!
+//! Every element implements one of four small interfaces, and the BEM step
+//! ([`crate::bem`]) sees only the assembled [`System`]:
+//! - [`Constraint`]: holonomic constraints Φ(q) = 0 with Jacobian G(q) and discrete Jacobian
+//!   G(q_n, q_{n+1}) satisfying G(q_n, q_{n+1})(q_{n+1} - q_n) = Φ(q_{n+1}) - Φ(q_n);
+//! - [`Potential`]: potential energy V(q) with a discrete gradient satisfying
+//!   ∇̄V(q_n, q_{n+1})·(q_{n+1} - q_n) = V(q_{n+1}) - V(q_n);
+//! - [`Dissipative`]: generalised forces of a step whose work is minus an exact, non-negative
+//!   dissipation;
+//! - [`Input`]: prescribed generalised forces (joint torques) whose work is bookkept.
+
+pub mod angle;
+pub mod body;
+pub mod damper;
+pub mod gravity;
+pub mod holonomic;
+pub mod input;
+pub mod particle;
+pub mod revolute;
+pub mod spring;
+
+use crate::linalg::{Offset, Sink};
+
+/// Holonomic constraints Φ(q) ∈ ℝ^len.
+pub trait Constraint: Send + Sync {
+    fn name(&self) -> &str;
+    fn len(&self) -> usize;
+    /// Φ(q).
+    fn value(&self, q: &[f64], out: &mut [f64]);
+    /// G(q) = ∂Φ/∂q, rows `0..len`.
+    fn jacobian(&self, q: &[f64], sink: &mut dyn Sink);
+    /// Discrete Jacobian G(q_n, q_{n+1}) with G(q_n, q_{n+1})(q_{n+1} - q_n) = Φ(q_{n+1}) - Φ(q_n).
+    fn discrete_jacobian(&self, q0: &[f64], q1: &[f64], sink: &mut dyn Sink);
+    /// ∂/∂q_{n+1} [G(q_n, q_{n+1})ᵀ λ], an n×n block, for the Newton matrix.
+    fn discrete_jacobian_transpose_derivative(
+        &self,
+        q0: &[f64],
+        q1: &[f64],
+        lambda: &[f64],
+        sink: &mut dyn Sink,
+    );
+}
+
+/// Conservative loads −∇V(q).
+pub trait Potential: Send + Sync {
+    fn name(&self) -> &str;
+    /// V(q).
+    fn energy(&self, q: &[f64]) -> f64;
+    /// Adds ∇V(q) into `out`.
+    fn add_gradient(&self, q: &[f64], out: &mut [f64]);
+    /// Adds the discrete gradient ∇̄V(q_n, q_{n+1}) into `out` (eq. 19).
+    fn add_discrete_gradient(&self, q0: &[f64], q1: &[f64], out: &mut [f64]);
+    /// Adds ∂∇̄V(q_n, q_{n+1})/∂q_{n+1}.
+    fn add_discrete_gradient_derivative(&self, q0: &[f64], q1: &[f64], sink: &mut dyn Sink);
+}
+
+/// Dissipative generalised forces of a step, e.g. viscous joint friction (eqs. 25-27).
+pub trait Dissipative: Send + Sync {
+    fn name(&self) -> &str;
+    /// Adds the step's generalised force F_D(q_n, q_{n+1}) into `out`.
+    fn add_force(&self, q0: &[f64], q1: &[f64], dt: f64, out: &mut [f64]);
+    /// Adds ∂F_D/∂q_{n+1}.
+    fn add_force_derivative(&self, q0: &[f64], q1: &[f64], dt: f64, sink: &mut dyn Sink);
+    /// Energy dissipated over the step, ΔD = −F_D·(q_{n+1} − q_n) ≥ 0, computed exactly.
+    fn dissipation(&self, q0: &[f64], q1: &[f64], dt: f64) -> f64;
+}
+
+/// Prescribed generalised forces (joint torques, driving forces) acting over a step.
+pub trait Input: Send + Sync {
+    fn name(&self) -> &str;
+    /// Adds the step's generalised input force, evaluated at `t_mid` = t_{n+1/2}.
+    fn add_force(&self, t_mid: f64, q0: &[f64], q1: &[f64], out: &mut [f64]);
+    /// Adds ∂F_in/∂q_{n+1}; prescribed forces do not depend on q.
+    fn add_force_derivative(&self, _t_mid: f64, _q0: &[f64], _q1: &[f64], _sink: &mut dyn Sink) {}
+}
+
+/// The assembled system: constant diagonal mass matrix and all elements.
+#[derive(Default)]
+pub struct System {
+    /// Diagonal of the constant mass matrix M (eq. 24); zero for augmented angles.
+    pub mass: Vec<f64>,
+    /// One label per coordinate, e.g. `link1.d2y` or `joint1.theta`.
+    pub coordinate_names: Vec<String>,
+    pub constraints: Vec<Box<dyn Constraint>>,
+    pub potentials: Vec<Box<dyn Potential>>,
+    pub dissipators: Vec<Box<dyn Dissipative>>,
+    pub inputs: Vec<Box<dyn Input>>,
+}
+
+impl System {
+    /// Number of coordinates n.
+    pub fn dim(&self) -> usize {
+        self.mass.len()
+    }
+
+    /// Appends coordinates with their masses and names; returns the first index.
+    pub fn add_coordinates(&mut self, masses: &[f64], names: Vec<String>) -> usize {
+        let first = self.mass.len();
+        self.mass.extend_from_slice(masses);
+        self.coordinate_names.extend(names);
+        first
+    }
+
+    /// Number of constraint equations m.
+    pub fn constraint_count(&self) -> usize {
+        self.constraints.iter().map(|c| c.len()).sum()
+    }
+
+    /// Φ(q) of all constraints, stacked in order.
+    pub fn constraint_values(&self, q: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; self.constraint_count()];
+        let mut row = 0;
+        for c in &self.constraints {
+            c.value(q, &mut out[row..row + c.len()]);
+            row += c.len();
+        }
+        out
+    }
+
+    /// Calls `f(row offset, constraint)` for every constraint.
+    pub fn for_each_constraint(&self, mut f: impl FnMut(usize, &dyn Constraint)) {
+        let mut row = 0;
+        for c in &self.constraints {
+            f(row, c.as_ref());
+            row += c.len();
+        }
+    }
+
+    /// Stacked G(q), rows shifted by `row0` and columns by `col0`.
+    pub fn add_jacobian(&self, q: &[f64], row0: usize, col0: usize, sink: &mut dyn Sink) {
+        self.for_each_constraint(|row, c| {
+            c.jacobian(
+                q,
+                &mut Offset {
+                    inner: sink,
+                    row: row0 + row,
+                    col: col0,
+                },
+            )
+        });
+    }
+
+    /// Kinetic energy T = ½ v·M v (eq. 15).
+    pub fn kinetic_energy(&self, v: &[f64]) -> f64 {
+        0.5 * self.mass.iter().zip(v).map(|(m, x)| m * x * x).sum::<f64>()
+    }
+
+    /// Total potential energy V(q).
+    pub fn potential_energy(&self, q: &[f64]) -> f64 {
+        self.potentials.iter().map(|p| p.energy(q)).sum()
+    }
+}

@@ -1,0 +1,117 @@
+//! Result files: CSV tables with headers, written to a temporary file and renamed into place
+//! so that no half-written file is ever left behind.
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::mechanism::Mechanism;
+use crate::simulate::Trajectory;
+
+/// Header of `energy.csv`.
+pub const ENERGY_HEADER: [&str; 7] = [
+    "t",
+    "kinetic",
+    "potential",
+    "hamiltonian",
+    "dissipated",
+    "input_work",
+    "residual",
+];
+
+/// A table in memory: header and rows.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Table {
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Table {
+    /// CSV text; numbers in Rust's shortest round-trip form.
+    pub fn to_csv(&self) -> Result<Vec<u8>, csv::Error> {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.write_record(&self.header)?;
+        for row in &self.rows {
+            w.write_record(row.iter().map(|x| format!("{x:e}")))?;
+        }
+        w.into_inner().map_err(|e| e.into_error().into())
+    }
+}
+
+/// `states.csv`: t, every augmented angle, every body's centre of mass, every particle.
+pub fn states_table(mech: &Mechanism, traj: &Trajectory) -> Table {
+    let mut header = vec!["t".to_string()];
+    header.extend(mech.state_columns());
+    let rows = traj
+        .q
+        .iter()
+        .zip(&traj.energy)
+        .map(|(q, e)| {
+            let mut row = vec![e.t];
+            row.extend(mech.state_values(q));
+            row
+        })
+        .collect();
+    Table { header, rows }
+}
+
+/// `energy.csv`: energies, accumulated dissipation and input work, step residual.
+pub fn energy_table(traj: &Trajectory) -> Table {
+    Table {
+        header: ENERGY_HEADER.iter().map(|s| s.to_string()).collect(),
+        rows: traj
+            .energy
+            .iter()
+            .map(|e| {
+                vec![
+                    e.t,
+                    e.kinetic,
+                    e.potential,
+                    e.hamiltonian(),
+                    e.dissipated,
+                    e.input_work,
+                    e.residual,
+                ]
+            })
+            .collect(),
+    }
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same directory and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = temporary_name(path);
+    let result = (|| {
+        let mut f = fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    result
+}
+
+fn temporary_name(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
+}
+
+/// Writes several files into `dir`: all are rendered first, then each is written atomically.
+/// A directory created here is removed again if any write fails.
+pub fn write_files(dir: &Path, files: &[(&str, Vec<u8>)]) -> std::io::Result<()> {
+    let created = !dir.exists();
+    fs::create_dir_all(dir)?;
+    for (name, bytes) in files {
+        if let Err(e) = write_atomic(&dir.join(name), bytes) {
+            if created {
+                let _ = fs::remove_dir_all(dir);
+            }
+            return Err(e);
+        }
+    }
+    Ok(())
+}

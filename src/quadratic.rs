@@ -1,0 +1,149 @@
+//! Scalar functions of the coordinates that are at most quadratic.
+//!
+//! Everything the rotationless formulation needs for bodies and joints is of this form:
+//! orthonormality conditions, revolute joints, the dot and cross products of directors in the
+//! augmented-angle constraints, gravity and zero-length springs. For such functions the
+//! discrete gradient is the gradient at the mid-point, and it satisfies the directionality
+//! identity `∇f(q_{n+1/2})·(q_{n+1} - q_n) = f(q_{n+1}) - f(q_n)` exactly (paper Sec. 3.2).
+
+use crate::linalg::Sink;
+
+/// `f(q) = c + Σ g_k q_k + Σ h_ij q_i q_j`, stored as sparse term lists.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Quadratic {
+    pub constant: f64,
+    pub linear: Vec<(usize, f64)>,
+    pub bilinear: Vec<(usize, usize, f64)>,
+}
+
+impl Quadratic {
+    /// The constant function `c`.
+    pub fn constant(c: f64) -> Self {
+        Self {
+            constant: c,
+            ..Self::default()
+        }
+    }
+
+    /// The coordinate `q_k` times `w`.
+    pub fn coordinate(k: usize, w: f64) -> Self {
+        Self {
+            linear: vec![(k, w)],
+            ..Self::default()
+        }
+    }
+
+    /// `self + other`, term lists concatenated.
+    pub fn plus(mut self, other: &Quadratic) -> Self {
+        self.constant += other.constant;
+        self.linear.extend_from_slice(&other.linear);
+        self.bilinear.extend_from_slice(&other.bilinear);
+        self
+    }
+
+    /// `w · self`.
+    pub fn scaled(mut self, w: f64) -> Self {
+        self.constant *= w;
+        self.linear.iter_mut().for_each(|t| t.1 *= w);
+        self.bilinear.iter_mut().for_each(|t| t.2 *= w);
+        self
+    }
+
+    /// Product of two affine functions (no bilinear terms), which is quadratic.
+    ///
+    /// # Panics
+    /// If either factor has bilinear terms: the product would be quartic.
+    pub fn product(a: &Quadratic, b: &Quadratic) -> Quadratic {
+        assert!(
+            a.bilinear.is_empty() && b.bilinear.is_empty(),
+            "product of non-affine functions is not quadratic"
+        );
+        let mut out = Quadratic::constant(a.constant * b.constant);
+        out.linear
+            .extend(a.linear.iter().map(|&(k, w)| (k, w * b.constant)));
+        out.linear
+            .extend(b.linear.iter().map(|&(k, w)| (k, w * a.constant)));
+        for &(i, wi) in &a.linear {
+            for &(j, wj) in &b.linear {
+                out.bilinear.push((i, j, wi * wj));
+            }
+        }
+        out
+    }
+
+    /// Dot product `Σ_i a_i b_i` of two affine vector functions.
+    pub fn dot(a: &[Quadratic], b: &[Quadratic]) -> Quadratic {
+        a.iter().zip(b).fold(Quadratic::default(), |acc, (x, y)| {
+            acc.plus(&Quadratic::product(x, y))
+        })
+    }
+
+    /// Planar cross product `a_x b_y - a_y b_x` of two affine functions in the plane.
+    pub fn cross2(a: &[Quadratic], b: &[Quadratic]) -> Quadratic {
+        Quadratic::product(&a[0], &b[1]).plus(&Quadratic::product(&a[1], &b[0]).scaled(-1.0))
+    }
+
+    pub fn value(&self, q: &[f64]) -> f64 {
+        self.constant
+            + self.linear.iter().map(|&(k, w)| w * q[k]).sum::<f64>()
+            + self
+                .bilinear
+                .iter()
+                .map(|&(i, j, h)| h * q[i] * q[j])
+                .sum::<f64>()
+    }
+
+    /// Adds `w ∇f(q)` into `out`.
+    pub fn add_gradient(&self, q: &[f64], w: f64, out: &mut [f64]) {
+        for &(k, g) in &self.linear {
+            out[k] += w * g;
+        }
+        for &(i, j, h) in &self.bilinear {
+            out[i] += w * h * q[j];
+            out[j] += w * h * q[i];
+        }
+    }
+
+    /// Adds `w ∇f(q)` as row `row` of a matrix.
+    pub fn add_gradient_row(&self, q: &[f64], w: f64, row: usize, sink: &mut dyn Sink) {
+        for &(k, g) in &self.linear {
+            sink.add(row, k, w * g);
+        }
+        for &(i, j, h) in &self.bilinear {
+            sink.add(row, i, w * h * q[j]);
+            sink.add(row, j, w * h * q[i]);
+        }
+    }
+
+    /// Adds `w ∇f(q)` as column `col` of a matrix.
+    pub fn add_gradient_col(&self, q: &[f64], w: f64, col: usize, sink: &mut dyn Sink) {
+        for &(k, g) in &self.linear {
+            sink.add(k, col, w * g);
+        }
+        for &(i, j, h) in &self.bilinear {
+            sink.add(i, col, w * h * q[j]);
+            sink.add(j, col, w * h * q[i]);
+        }
+    }
+
+    /// Adds `w ∇²f` (constant) into a matrix.
+    pub fn add_hessian(&self, w: f64, sink: &mut dyn Sink) {
+        for &(i, j, h) in &self.bilinear {
+            sink.add(i, j, w * h);
+            sink.add(j, i, w * h);
+        }
+    }
+
+    /// Every coordinate index the function depends on.
+    pub fn support(&self) -> impl Iterator<Item = usize> + '_ {
+        self.linear
+            .iter()
+            .map(|t| t.0)
+            .chain(self.bilinear.iter().flat_map(|t| [t.0, t.1]))
+    }
+}
+
+/// Mid-point of two coordinate vectors.
+pub fn midpoint(q0: &[f64], q1: &[f64]) -> Vec<f64> {
+    q0.iter().zip(q1).map(|(a, b)| 0.5 * (a + b)).collect()
+}

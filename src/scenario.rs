@@ -1,0 +1,966 @@
+//! Scenario files: TOML descriptions of a mechanism, its initial state and the integrator
+//! settings (documented key by key in `trajectories/README.md`), and the `--set` overrides.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use nalgebra::{Rotation2, Vector2};
+use serde::Deserialize;
+
+use crate::bem::NewtonSettings;
+use crate::mechanism::{JointAngle, Mechanism};
+use crate::model::System;
+use crate::model::angle::AugmentedAngle;
+use crate::model::body::{PlanarBody, PlanarPose};
+use crate::model::damper::ViscousDamper;
+use crate::model::gravity::gravity;
+use crate::model::input::{PrescribedForce, TimeFunction};
+use crate::model::particle::Particle;
+use crate::model::revolute::revolute;
+use crate::model::spring::{PointSpring, QuadraticPotential};
+use crate::quadratic::Quadratic;
+use crate::simulate::TimeGrid;
+
+/// The name that stands for the fixed ground in joints, springs and dampers.
+pub const GROUND: &str = "ground";
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    #[serde(default)]
+    pub description: Option<String>,
+    /// Uniform gravity [gx, gy] in m/s²; none when absent.
+    #[serde(default)]
+    pub gravity: Option<Vec<f64>>,
+    pub time: TimeSpec,
+    #[serde(default)]
+    pub newton: NewtonSpec,
+    #[serde(default)]
+    pub bodies: Vec<BodySpec>,
+    #[serde(default)]
+    pub particles: Vec<ParticleSpec>,
+    #[serde(default)]
+    pub joints: Vec<JointSpec>,
+    #[serde(default)]
+    pub springs: Vec<SpringSpec>,
+    #[serde(default)]
+    pub dampers: Vec<DamperSpec>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSpec {
+    #[serde(default)]
+    pub start: f64,
+    pub end: f64,
+    pub dt: f64,
+}
+
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NewtonSpec {
+    pub tolerance: Option<f64>,
+    pub max_iterations: Option<usize>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BarSpec {
+    pub length: f64,
+    pub width: f64,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodySpec {
+    pub name: String,
+    pub mass: f64,
+    pub euler: Option<[f64; 2]>,
+    pub bar: Option<BarSpec>,
+    pub position: Option<[f64; 2]>,
+    pub angle: Option<f64>,
+    pub angle_deg: Option<f64>,
+    pub velocity: Option<[f64; 2]>,
+    pub omega: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleSpec {
+    pub name: String,
+    pub mass: f64,
+    pub position: Vec<f64>,
+    pub velocity: Option<Vec<f64>>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrictionSpec {
+    #[serde(default = "viscous")]
+    pub law: String,
+    pub d: f64,
+}
+
+fn viscous() -> String {
+    "viscous".to_string()
+}
+
+fn yes() -> bool {
+    true
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointSpec {
+    pub name: String,
+    #[serde(rename = "type", default = "revolute_kind")]
+    pub kind: String,
+    pub parent: String,
+    #[serde(default)]
+    pub parent_point: [f64; 2],
+    pub child: String,
+    #[serde(default)]
+    pub child_point: [f64; 2],
+    #[serde(default = "yes")]
+    pub augmented: bool,
+    pub parent_reference: Option<[f64; 2]>,
+    pub child_reference: Option<[f64; 2]>,
+    pub angle: Option<f64>,
+    pub angle_deg: Option<f64>,
+    pub rate: Option<f64>,
+    pub friction: Option<FrictionSpec>,
+    pub torque: Option<f64>,
+}
+
+fn revolute_kind() -> String {
+    "revolute".to_string()
+}
+
+/// One end of a spring or damper.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EndSpec {
+    pub body: Option<String>,
+    pub point: Option<[f64; 2]>,
+    pub particle: Option<String>,
+    pub ground: Option<Vec<f64>>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpringSpec {
+    pub name: String,
+    pub stiffness: f64,
+    #[serde(default)]
+    pub rest_length: f64,
+    pub a: EndSpec,
+    pub b: EndSpec,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DamperSpec {
+    pub name: String,
+    pub coefficient: f64,
+    pub a: EndSpec,
+    pub b: EndSpec,
+}
+
+/// What went wrong with a scenario, with the file and the key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("{file}: cannot read: {message}")]
+    Io { file: String, message: String },
+    #[error("{file}: {message}")]
+    Parse { file: String, message: String },
+    #[error("{file}: {key}: {message}")]
+    Invalid {
+        file: String,
+        key: String,
+        message: String,
+    },
+    #[error("--set {arg}: {message}")]
+    Override { arg: String, message: String },
+}
+
+/// A loaded scenario: the mechanism, the time grid and the Newton settings.
+pub struct Scenario {
+    pub file: String,
+    pub spec: ScenarioFile,
+    pub mechanism: Mechanism,
+    pub grid: TimeGrid,
+    pub newton: NewtonSettings,
+}
+
+/// Reads a scenario file, applies `--set KEY=VALUE` overrides and builds the mechanism.
+pub fn load(path: &Path, overrides: &[String]) -> Result<Scenario, ScenarioError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
+        file: file.clone(),
+        message: e.to_string(),
+    })?;
+    from_str(&text, &file, overrides)
+}
+
+/// Like [`load`], from the file's text; `file` names it in messages.
+pub fn from_str(text: &str, file: &str, overrides: &[String]) -> Result<Scenario, ScenarioError> {
+    let parse = |message: String| ScenarioError::Parse {
+        file: file.to_string(),
+        message,
+    };
+    let spec: ScenarioFile = if overrides.is_empty() {
+        toml::from_str(text).map_err(|e| parse(e.to_string()))?
+    } else {
+        let mut table: toml::Table = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        for arg in overrides {
+            apply_override(&mut table, arg)?;
+        }
+        let patched = toml::to_string(&table).map_err(|e| parse(e.to_string()))?;
+        toml::from_str(&patched).map_err(|e| parse(format!("after the --set overrides: {e}")))?
+    };
+    let (mechanism, grid, newton) = build(&spec, file)?;
+    Ok(Scenario {
+        file: file.to_string(),
+        spec,
+        mechanism,
+        grid,
+        newton,
+    })
+}
+
+/// Parses the value of `--set KEY=VALUE` as TOML, or as a bare string when it is not TOML.
+fn parse_value(raw: &str) -> toml::Value {
+    let raw = raw.trim();
+    match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.into())),
+        Err(_) => toml::Value::String(raw.to_string()),
+    }
+}
+
+/// Sets a dotted key. In an array of tables a segment selects the element whose `name` is the
+/// segment, or the element with that index.
+pub fn apply_override(table: &mut toml::Table, arg: &str) -> Result<(), ScenarioError> {
+    let fail = |message: String| ScenarioError::Override {
+        arg: arg.to_string(),
+        message,
+    };
+    let (key, raw) = arg
+        .split_once('=')
+        .ok_or_else(|| fail("expected KEY=VALUE, e.g. joints.hinge.friction.d=0".into()))?;
+    let segments: Vec<&str> = key.trim().split('.').collect();
+    if segments.iter().any(|s| s.is_empty()) {
+        return Err(fail(format!("`{key}` is not a dotted key path")));
+    }
+    let value = parse_value(raw);
+    let mut current = table;
+    let mut i = 0;
+    while i < segments.len() {
+        let seg = segments[i];
+        let last = i + 1 == segments.len();
+        if last {
+            current.insert(seg.to_string(), value);
+            return Ok(());
+        }
+        let entry = current
+            .entry(seg.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        current = match entry {
+            toml::Value::Table(t) => t,
+            toml::Value::Array(items) => {
+                let selector = segments[i + 1];
+                let names: Vec<String> = items
+                    .iter()
+                    .filter_map(|v| v.get("name").and_then(|n| n.as_str()).map(String::from))
+                    .collect();
+                let index = items
+                    .iter()
+                    .position(|v| v.get("name").and_then(|n| n.as_str()) == Some(selector))
+                    .or_else(|| selector.parse::<usize>().ok().filter(|&k| k < items.len()))
+                    .ok_or_else(|| {
+                        fail(format!(
+                            "`{seg}` has no entry named `{selector}` (names: {})",
+                            names.join(", ")
+                        ))
+                    })?;
+                i += 1;
+                if i + 1 == segments.len() {
+                    return Err(fail(format!("`{seg}.{selector}` is a table, not a value")));
+                }
+                match &mut items[index] {
+                    toml::Value::Table(t) => t,
+                    _ => return Err(fail(format!("`{seg}.{selector}` is not a table"))),
+                }
+            }
+            _ => return Err(fail(format!("`{seg}` is a value, not a table"))),
+        };
+        i += 1;
+    }
+    Ok(())
+}
+
+/// Validation helper carrying the file name.
+struct Check<'a> {
+    file: &'a str,
+}
+
+impl Check<'_> {
+    fn err(&self, key: impl Into<String>, message: impl Into<String>) -> ScenarioError {
+        ScenarioError::Invalid {
+            file: self.file.to_string(),
+            key: key.into(),
+            message: message.into(),
+        }
+    }
+
+    fn finite(&self, key: &str, x: f64) -> Result<f64, ScenarioError> {
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(self.err(key, format!("expected a finite number, got {x}")))
+        }
+    }
+
+    fn positive(&self, key: &str, x: f64) -> Result<f64, ScenarioError> {
+        if x.is_finite() && x > 0.0 {
+            Ok(x)
+        } else {
+            Err(self.err(key, format!("expected a positive number, got {x}")))
+        }
+    }
+
+    fn non_negative(&self, key: &str, x: f64) -> Result<f64, ScenarioError> {
+        if x.is_finite() && x >= 0.0 {
+            Ok(x)
+        } else {
+            Err(self.err(key, format!("expected a number ≥ 0, got {x}")))
+        }
+    }
+
+    fn finite_all(&self, key: &str, xs: &[f64]) -> Result<(), ScenarioError> {
+        for x in xs {
+            self.finite(key, *x)?;
+        }
+        Ok(())
+    }
+}
+
+/// An angle given in radians (`key`) or degrees (`key_deg`), at most one of them.
+fn angle_of(
+    check: &Check,
+    key: &str,
+    rad: Option<f64>,
+    deg: Option<f64>,
+) -> Result<Option<f64>, ScenarioError> {
+    match (rad, deg) {
+        (Some(_), Some(_)) => Err(check.err(
+            format!("{key}, {key}_deg"),
+            "give the angle once, in radians or in degrees",
+        )),
+        (Some(r), None) => Ok(Some(check.finite(key, r)?)),
+        (None, Some(d)) => Ok(Some(check.finite(&format!("{key}_deg"), d)?.to_radians())),
+        (None, None) => Ok(None),
+    }
+}
+
+fn rotate(angle: f64, u: [f64; 2]) -> Vector2<f64> {
+    Rotation2::new(angle) * Vector2::new(u[0], u[1])
+}
+
+/// Planar cross product ω × r = ω (−r_y, r_x).
+fn omega_cross(omega: f64, r: Vector2<f64>) -> Vector2<f64> {
+    Vector2::new(-r.y, r.x) * omega
+}
+
+fn direction_angle(v: Vector2<f64>) -> f64 {
+    v.y.atan2(v.x)
+}
+
+/// Builds the mechanism, time grid and Newton settings of a parsed scenario.
+pub fn build(
+    spec: &ScenarioFile,
+    file: &str,
+) -> Result<(Mechanism, TimeGrid, NewtonSettings), ScenarioError> {
+    let check = Check { file };
+
+    // Time grid and Newton settings.
+    let t = &spec.time;
+    check.finite("time.start", t.start)?;
+    check.positive("time.dt", t.dt)?;
+    check.finite("time.end", t.end)?;
+    if t.end <= t.start {
+        return Err(check.err(
+            "time.end",
+            format!("must be after time.start = {}, got {}", t.start, t.end),
+        ));
+    }
+    if t.dt > t.end - t.start {
+        return Err(check.err(
+            "time.dt",
+            format!(
+                "the step {} is longer than the run ({} s)",
+                t.dt,
+                t.end - t.start
+            ),
+        ));
+    }
+    let grid = TimeGrid::new(t.start, t.end, t.dt);
+    let mut newton = NewtonSettings::default();
+    if let Some(tol) = spec.newton.tolerance {
+        newton.tolerance = check.positive("newton.tolerance", tol)?;
+    }
+    if let Some(it) = spec.newton.max_iterations {
+        if it == 0 {
+            return Err(check.err("newton.max_iterations", "expected at least 1"));
+        }
+        newton.max_iterations = it;
+    }
+
+    // Names.
+    let mut names: HashMap<&str, &str> = HashMap::new();
+    let all = spec
+        .bodies
+        .iter()
+        .map(|b| (b.name.as_str(), "bodies"))
+        .chain(
+            spec.particles
+                .iter()
+                .map(|p| (p.name.as_str(), "particles")),
+        )
+        .chain(spec.joints.iter().map(|j| (j.name.as_str(), "joints")))
+        .chain(spec.springs.iter().map(|s| (s.name.as_str(), "springs")))
+        .chain(spec.dampers.iter().map(|d| (d.name.as_str(), "dampers")));
+    for (name, group) in all {
+        let key = format!("{group}[{name}].name");
+        if name.is_empty() || name.contains(['.', ',', '=', '"']) || name == GROUND {
+            return Err(check.err(
+                key,
+                format!("`{name}` is not a usable name (non-empty, no . , = \", not `{GROUND}`)"),
+            ));
+        }
+        if let Some(other) = names.insert(name, group) {
+            return Err(check.err(
+                key,
+                format!("the name `{name}` is used twice (also in {other})"),
+            ));
+        }
+    }
+
+    let mut mech = Mechanism::default();
+    let mut sys = System::default();
+
+    // Bodies.
+    for b in &spec.bodies {
+        let key = |k: &str| format!("bodies[{}].{k}", b.name);
+        let mass = check.positive(&key("mass"), b.mass)?;
+        let euler = match (&b.euler, &b.bar) {
+            (Some(e), None) => [
+                check.positive(&key("euler"), e[0])?,
+                check.positive(&key("euler"), e[1])?,
+            ],
+            (None, Some(bar)) => {
+                let l = check.positive(&key("bar.length"), bar.length)?;
+                let w = check.positive(&key("bar.width"), bar.width)?;
+                // Uniform bar with its long axis along d2: E1 = M w²/12, E2 = M l²/12.
+                [mass * w * w / 12.0, mass * l * l / 12.0]
+            }
+            (Some(_), Some(_)) => {
+                return Err(check.err(key("euler"), "give either `euler` or `bar`, not both"));
+            }
+            (None, None) => {
+                return Err(check.err(
+                    key("euler"),
+                    "missing: give the Euler tensor values `euler = [E1, E2]` or `bar = { length, width }`",
+                ));
+            }
+        };
+        let offset = sys.dim();
+        let body = PlanarBody {
+            name: b.name.clone(),
+            offset,
+            mass,
+            euler,
+        };
+        sys.add_coordinates(&body.masses(), body.coordinate_names());
+        mech.bodies.push(body);
+    }
+
+    // Particles.
+    for p in &spec.particles {
+        let key = |k: &str| format!("particles[{}].{k}", p.name);
+        let mass = check.positive(&key("mass"), p.mass)?;
+        let dim = p.position.len();
+        if !(1..=3).contains(&dim) {
+            return Err(check.err(
+                key("position"),
+                format!("expected 1, 2 or 3 coordinates, got {dim}"),
+            ));
+        }
+        check.finite_all(&key("position"), &p.position)?;
+        if let Some(v) = &p.velocity {
+            if v.len() != dim {
+                return Err(check.err(
+                    key("velocity"),
+                    format!("expected {dim} components like `position`, got {}", v.len()),
+                ));
+            }
+            check.finite_all(&key("velocity"), v)?;
+        }
+        let offset = sys.dim();
+        let particle = Particle {
+            name: p.name.clone(),
+            offset,
+            dim,
+            mass,
+        };
+        sys.add_coordinates(&particle.masses(), particle.coordinate_names());
+        mech.particles.push(particle);
+    }
+
+    let body_index: HashMap<&str, usize> = spec
+        .bodies
+        .iter()
+        .enumerate()
+        .map(|(i, b)| (b.name.as_str(), i))
+        .collect();
+    let known_bodies = || {
+        let mut v: Vec<&str> = spec.bodies.iter().map(|b| b.name.as_str()).collect();
+        v.push(GROUND);
+        v.join(", ")
+    };
+
+    // Joints: references, kinds, augmented coordinates.
+    struct JointPlan {
+        parent: Option<usize>,
+        child: usize,
+        theta: Option<usize>,
+        angle: Option<f64>,
+    }
+    let mut plans = Vec::new();
+    for j in &spec.joints {
+        let key = |k: &str| format!("joints[{}].{k}", j.name);
+        if j.kind != "revolute" {
+            return Err(check.err(
+                key("type"),
+                format!("unknown joint type `{}` (known: revolute)", j.kind),
+            ));
+        }
+        let lookup = |field: &str, name: &str| -> Result<Option<usize>, ScenarioError> {
+            if name == GROUND {
+                return Ok(None);
+            }
+            body_index.get(name).copied().map(Some).ok_or_else(|| {
+                check.err(
+                    key(field),
+                    format!("no body named `{name}` (known: {})", known_bodies()),
+                )
+            })
+        };
+        let parent = lookup("parent", &j.parent)?;
+        let child = lookup("child", &j.child)?.ok_or_else(|| {
+            check.err(
+                key("child"),
+                "the child must be a body; put the ground as `parent`",
+            )
+        })?;
+        if parent == Some(child) {
+            return Err(check.err(key("child"), "a joint needs two different bodies"));
+        }
+        check.finite_all(&key("parent_point"), &j.parent_point)?;
+        check.finite_all(&key("child_point"), &j.child_point)?;
+        let angle = angle_of(&check, &key("angle"), j.angle, j.angle_deg)?;
+        for (k, r) in [
+            ("parent_reference", j.parent_reference),
+            ("child_reference", j.child_reference),
+        ] {
+            if let Some(r) = r {
+                check.finite_all(&key(k), &r)?;
+                if r[0] == 0.0 && r[1] == 0.0 {
+                    return Err(check.err(key(k), "the reference vector must not be zero"));
+                }
+            }
+        }
+        if let Some(r) = j.rate {
+            check.finite(&key("rate"), r)?;
+        }
+        let theta = if j.augmented {
+            let index = sys.add_coordinates(&[0.0], vec![format!("{}.theta", j.name)]);
+            mech.angles.push(JointAngle {
+                joint: j.name.clone(),
+                coordinate: index,
+            });
+            Some(index)
+        } else {
+            for (k, present) in [
+                ("friction", j.friction.is_some()),
+                ("torque", j.torque.is_some()),
+                ("angle", angle.is_some()),
+                ("rate", j.rate.is_some()),
+            ] {
+                if present {
+                    return Err(check.err(
+                        key(k),
+                        "needs the joint's augmented angle: remove `augmented = false`",
+                    ));
+                }
+            }
+            None
+        };
+        plans.push(JointPlan {
+            parent,
+            child,
+            theta,
+            angle,
+        });
+    }
+
+    // Initial poses: explicit, or placed through a joint with an initial angle.
+    let mut poses: Vec<Option<PlanarPose>> = Vec::with_capacity(spec.bodies.len());
+    for b in &spec.bodies {
+        let key = |k: &str| format!("bodies[{}].{k}", b.name);
+        let angle = angle_of(&check, &key("angle"), b.angle, b.angle_deg)?;
+        if let Some(p) = b.position {
+            check.finite_all(&key("position"), &p)?;
+            let v = b.velocity.unwrap_or([0.0; 2]);
+            check.finite_all(&key("velocity"), &v)?;
+            poses.push(Some(PlanarPose {
+                position: Vector2::new(p[0], p[1]),
+                angle: angle.unwrap_or(0.0),
+                velocity: Vector2::new(v[0], v[1]),
+                omega: check.finite(&key("omega"), b.omega.unwrap_or(0.0))?,
+            }));
+        } else {
+            for (k, present) in [
+                ("angle", angle.is_some()),
+                ("velocity", b.velocity.is_some()),
+                ("omega", b.omega.is_some()),
+            ] {
+                if present {
+                    return Err(check.err(
+                        key(k),
+                        "only used with `position`; a body placed by a joint takes the joint's `angle` and `rate`",
+                    ));
+                }
+            }
+            poses.push(None);
+        }
+    }
+    let ground_pose = PlanarPose {
+        position: Vector2::zeros(),
+        angle: 0.0,
+        velocity: Vector2::zeros(),
+        omega: 0.0,
+    };
+    loop {
+        let mut progress = false;
+        for (j, plan) in spec.joints.iter().zip(&plans) {
+            let Some(theta) = plan.angle else { continue };
+            if poses[plan.child].is_some() {
+                continue;
+            }
+            let parent = match plan.parent {
+                None => ground_pose,
+                Some(p) => match poses[p] {
+                    Some(pose) => pose,
+                    None => continue,
+                },
+            };
+            let rate = j.rate.unwrap_or(0.0);
+            let u_parent = rotate(parent.angle, j.parent_reference.unwrap_or([1.0, 0.0]));
+            let u_child = j.child_reference.unwrap_or([1.0, 0.0]);
+            let angle = direction_angle(u_parent) + theta - u_child[1].atan2(u_child[0]);
+            let (point, point_velocity) = match plan.parent {
+                None => (
+                    Vector2::new(j.parent_point[0], j.parent_point[1]),
+                    Vector2::zeros(),
+                ),
+                Some(_) => {
+                    let r = rotate(parent.angle, j.parent_point);
+                    (
+                        parent.position + r,
+                        parent.velocity + omega_cross(parent.omega, r),
+                    )
+                }
+            };
+            let omega = parent.omega + rate;
+            let r = rotate(angle, j.child_point);
+            poses[plan.child] = Some(PlanarPose {
+                position: point - r,
+                angle,
+                velocity: point_velocity - omega_cross(omega, r),
+                omega,
+            });
+            progress = true;
+        }
+        if !progress {
+            break;
+        }
+    }
+    for (b, pose) in spec.bodies.iter().zip(&poses) {
+        if pose.is_none() {
+            return Err(check.err(
+                format!("bodies[{}].position", b.name),
+                "no initial pose: give `position` (and `angle`), or make the body the child of a joint with an initial `angle` whose parent is placed",
+            ));
+        }
+    }
+
+    let n = sys.dim();
+    let mut q0 = vec![0.0; n];
+    let mut v0 = vec![0.0; n];
+    for (body, pose) in mech.bodies.iter().zip(&poses) {
+        let (q, v) = body.state(pose.as_ref().expect("checked above"));
+        q0[body.offset..body.offset + 6].copy_from_slice(&q);
+        v0[body.offset..body.offset + 6].copy_from_slice(&v);
+    }
+    for (part, p) in mech.particles.iter().zip(&spec.particles) {
+        let o = part.offset;
+        q0[o..o + part.dim].copy_from_slice(&p.position);
+        if let Some(v) = &p.velocity {
+            v0[o..o + part.dim].copy_from_slice(v);
+        }
+    }
+
+    // Constraints: rigidity, joints, augmented angles.
+    for body in &mech.bodies {
+        sys.constraints.push(Box::new(body.internal_constraints()));
+    }
+    for (j, plan) in spec.joints.iter().zip(&plans) {
+        let key = |k: &str| format!("joints[{}].{k}", j.name);
+        let child = &mech.bodies[plan.child];
+        let parent_point: Vec<Quadratic> = match plan.parent {
+            None => j
+                .parent_point
+                .iter()
+                .map(|&x| Quadratic::constant(x))
+                .collect(),
+            Some(p) => mech.bodies[p].point(j.parent_point).to_vec(),
+        };
+        sys.constraints.push(Box::new(revolute(
+            &j.name,
+            &parent_point,
+            &child.point(j.child_point),
+        )));
+        let Some(theta) = plan.theta else { continue };
+        let u_parent: Vec<Quadratic> = match plan.parent {
+            None => j
+                .parent_reference
+                .unwrap_or([1.0, 0.0])
+                .iter()
+                .map(|&x| Quadratic::constant(x))
+                .collect(),
+            Some(p) => mech.bodies[p]
+                .vector(j.parent_reference.unwrap_or([1.0, 0.0]))
+                .to_vec(),
+        };
+        let u_child = child.vector(j.child_reference.unwrap_or([1.0, 0.0]));
+        let constraint = AugmentedAngle::between(&j.name, theta, &u_parent, &u_child);
+        let alpha = constraint.geometric_angle(&q0);
+        let value = match plan.angle {
+            Some(given) => {
+                let gap = (given - alpha).sin().abs() + (1.0 - (given - alpha).cos()).max(0.0);
+                if gap > 1e-9 {
+                    return Err(check.err(
+                        key("angle"),
+                        format!(
+                            "{given} rad does not match the bodies' initial poses, which give {alpha} rad (mod 2π)"
+                        ),
+                    ));
+                }
+                given
+            }
+            None => alpha,
+        };
+        q0[theta] = value;
+        // Θ̇ = ω_child − ω_parent.
+        let omega =
+            |b: Option<usize>| b.map_or(0.0, |i| poses[i].as_ref().map_or(0.0, |p| p.omega));
+        let rate = omega(Some(plan.child)) - omega(plan.parent);
+        if let Some(r) = j.rate
+            && (r - rate).abs() > 1e-9 * (1.0 + rate.abs())
+        {
+            return Err(check.err(
+                key("rate"),
+                format!("{r} rad/s does not match the bodies' initial velocities, which give {rate} rad/s"),
+            ));
+        }
+        v0[theta] = rate;
+        sys.constraints.push(Box::new(constraint));
+
+        if let Some(f) = &j.friction {
+            if f.law != "viscous" {
+                return Err(check.err(
+                    key("friction.law"),
+                    format!("unknown friction law `{}` (known: viscous)", f.law),
+                ));
+            }
+            let d = check.non_negative(&key("friction.d"), f.d)?;
+            if d > 0.0 {
+                sys.dissipators.push(Box::new(ViscousDamper {
+                    name: format!("{} friction", j.name),
+                    components: vec![vec![(theta, 1.0)]],
+                    d,
+                }));
+            }
+        }
+        if let Some(tau) = j.torque {
+            sys.inputs.push(Box::new(PrescribedForce {
+                name: format!("{} torque", j.name),
+                coordinate: theta,
+                law: TimeFunction::Constant(check.finite(&key("torque"), tau)?),
+            }));
+        }
+    }
+
+    // Potentials.
+    if let Some(g) = &spec.gravity {
+        if g.len() != 2 {
+            return Err(check.err(
+                "gravity",
+                format!("expected [gx, gy], got {} numbers", g.len()),
+            ));
+        }
+        check.finite_all("gravity", g)?;
+        let body_points: Vec<(f64, Vec<Quadratic>)> = mech
+            .bodies
+            .iter()
+            .map(|b| (b.mass, b.point([0.0, 0.0]).to_vec()))
+            .chain(mech.particles.iter().map(|p| (p.mass, p.point())))
+            .collect();
+        sys.potentials.push(Box::new(gravity(
+            g,
+            body_points.iter().map(|(m, x)| (*m, x.as_slice())),
+        )));
+    }
+    let end = |group: &str,
+               name: &str,
+               which: &str,
+               e: &EndSpec|
+     -> Result<Vec<Quadratic>, ScenarioError> {
+        let key = format!("{group}[{name}].{which}");
+        match (&e.body, &e.particle, &e.ground) {
+            (Some(b), None, None) => {
+                let i = body_index.get(b.as_str()).ok_or_else(|| {
+                    check.err(
+                        &key,
+                        format!("no body named `{b}` (known: {})", known_bodies()),
+                    )
+                })?;
+                let x = e.point.unwrap_or([0.0, 0.0]);
+                check.finite_all(&format!("{key}.point"), &x)?;
+                Ok(mech.bodies[*i].point(x).to_vec())
+            }
+            (None, Some(p), None) => {
+                if e.point.is_some() {
+                    return Err(check.err(format!("{key}.point"), "a particle end has no `point`"));
+                }
+                let part = mech
+                    .particles
+                    .iter()
+                    .find(|x| &x.name == p)
+                    .ok_or_else(|| check.err(&key, format!("no particle named `{p}`")))?;
+                Ok(part.point())
+            }
+            (None, None, Some(x)) => {
+                if e.point.is_some() {
+                    return Err(check.err(
+                        format!("{key}.point"),
+                        "a ground end has no `point`; give the position as `ground = [..]`",
+                    ));
+                }
+                check.finite_all(&format!("{key}.ground"), x)?;
+                Ok(x.iter().map(|&c| Quadratic::constant(c)).collect())
+            }
+            _ => Err(check.err(
+                &key,
+                "give exactly one of `body` (with `point`), `particle`, or `ground = [..]`",
+            )),
+        }
+    };
+    let ends = |group: &str,
+                name: &str,
+                a: &EndSpec,
+                b: &EndSpec|
+     -> Result<(Vec<Quadratic>, Vec<Quadratic>), ScenarioError> {
+        let (xa, xb) = (end(group, name, "a", a)?, end(group, name, "b", b)?);
+        if xa.len() != xb.len() {
+            return Err(check.err(
+                format!("{group}[{name}].b"),
+                format!("end b has {} coordinates, end a has {}", xb.len(), xa.len()),
+            ));
+        }
+        Ok((xa, xb))
+    };
+    for s in &spec.springs {
+        let key = |k: &str| format!("springs[{}].{k}", s.name);
+        let k = check.non_negative(&key("stiffness"), s.stiffness)?;
+        let rest = check.non_negative(&key("rest_length"), s.rest_length)?;
+        let (a, b) = ends("springs", &s.name, &s.a, &s.b)?;
+        if rest == 0.0 {
+            let x: Vec<Quadratic> = a
+                .iter()
+                .zip(&b)
+                .map(|(p, r)| p.clone().plus(&r.clone().scaled(-1.0)))
+                .collect();
+            sys.potentials.push(Box::new(QuadraticPotential {
+                name: s.name.clone(),
+                energy: Quadratic::dot(&x, &x).scaled(0.5 * k),
+            }));
+        } else {
+            sys.potentials
+                .push(Box::new(PointSpring::new(&s.name, &a, &b, k, rest)));
+        }
+    }
+    for d in &spec.dampers {
+        let key = |k: &str| format!("dampers[{}].{k}", d.name);
+        let c = check.non_negative(&key("coefficient"), d.coefficient)?;
+        let (a, b) = ends("dampers", &d.name, &d.a, &d.b)?;
+        let components = a
+            .iter()
+            .zip(&b)
+            .map(|(p, r)| {
+                let mut terms = p.linear.clone();
+                terms.extend(r.linear.iter().map(|&(k, w)| (k, -w)));
+                terms
+            })
+            .collect();
+        sys.dissipators.push(Box::new(ViscousDamper {
+            name: d.name.clone(),
+            components,
+            d: c,
+        }));
+    }
+
+    // The initial state must satisfy the constraints and their velocity form.
+    let scale_q = q0.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
+    let scale_v = v0.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
+    let mut g = crate::linalg::DenseMatrix::zeros(sys.constraint_count(), n);
+    sys.add_jacobian(&q0, 0, 0, &mut g);
+    let phi = sys.constraint_values(&q0);
+    let gv = g.mul_vec(&v0);
+    let mut worst: Option<(String, f64, &str)> = None;
+    sys.for_each_constraint(|row, c| {
+        for k in row..row + c.len() {
+            for (value, scale, what) in
+                [(phi[k], scale_q, "position"), (gv[k], scale_v, "velocity")]
+            {
+                let rel = value.abs() / scale;
+                if rel > 1e-9 && worst.as_ref().is_none_or(|w| rel > w.1) {
+                    worst = Some((c.name().to_string(), rel, what));
+                }
+            }
+        }
+    });
+    if let Some((name, rel, what)) = worst {
+        return Err(check.err(
+            "bodies",
+            format!(
+                "the initial {what}s violate the constraint `{name}` (relative violation {rel:.3e}); check the bodies' `position`/`angle`/`velocity` against the joints"
+            ),
+        ));
+    }
+
+    mech.system = sys;
+    mech.q0 = q0;
+    mech.v0 = v0;
+    Ok((mech, grid, newton))
+}

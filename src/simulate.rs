@@ -1,0 +1,205 @@
+//! Time stepping with energy bookkeeping at every step.
+//!
+//! For each step the discrete energy balance (paper eq. 6 with inputs) is checked:
+//! R_n = H_{n+1} − H_n + ΔD_n − ΔW_n, with H = T + V, ΔD_n the exact dissipation of the step
+//! and ΔW_n = F_in·(q_{n+1} − q_n) the work of the prescribed inputs. The BEM scheme makes R_n
+//! vanish up to the Newton tolerance and round-off, because the discrete gradient and the
+//! discrete Jacobian satisfy the directionality identity.
+
+use crate::bem::{BemStepper, NewtonSettings, StepError, StepStart};
+use crate::model::System;
+
+/// Time grid of a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimeGrid {
+    pub start: f64,
+    pub dt: f64,
+    pub steps: usize,
+}
+
+impl TimeGrid {
+    /// Steps of size `dt` from `start` to `end`; the last step ends at or just past `end`.
+    pub fn new(start: f64, end: f64, dt: f64) -> Self {
+        let steps = ((end - start) / dt - 1e-9).ceil().max(0.0) as usize;
+        Self { start, dt, steps }
+    }
+
+    pub fn time(&self, n: usize) -> f64 {
+        self.start + n as f64 * self.dt
+    }
+}
+
+/// Energies at one time t_n, and the bookkeeping of the step that ended there.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EnergyRecord {
+    pub t: f64,
+    pub kinetic: f64,
+    pub potential: f64,
+    /// Accumulated dissipated energy A_D (eqs. 11, 13).
+    pub dissipated: f64,
+    /// Accumulated input work W.
+    pub input_work: f64,
+    /// R of the step ending at t (0 at the start).
+    pub residual: f64,
+}
+
+impl EnergyRecord {
+    /// H = T + V.
+    pub fn hamiltonian(&self) -> f64 {
+        self.kinetic + self.potential
+    }
+}
+
+/// The states and the energy balance of a run.
+#[derive(Debug, Clone, Default)]
+pub struct Trajectory {
+    pub q: Vec<Vec<f64>>,
+    pub v: Vec<Vec<f64>>,
+    /// Multipliers λ̄ of the step ending at t_n (the first entry repeats the second).
+    pub lambda: Vec<Vec<f64>>,
+    pub energy: Vec<EnergyRecord>,
+    /// Newton iterations of the step ending at t_n (0 at the start).
+    pub iterations: Vec<usize>,
+    /// max |Φ(q_n)|.
+    pub constraint_violation: Vec<f64>,
+}
+
+impl Trajectory {
+    pub fn len(&self) -> usize {
+        self.q.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.q.is_empty()
+    }
+
+    /// E = max over the run of T + |V|, the scale of the energy residual.
+    pub fn energy_scale(&self) -> f64 {
+        self.energy
+            .iter()
+            .map(|e| e.kinetic + e.potential.abs())
+            .fold(0.0, f64::max)
+    }
+
+    pub fn max_abs_residual(&self) -> f64 {
+        self.energy
+            .iter()
+            .map(|e| e.residual.abs())
+            .fold(0.0, f64::max)
+    }
+
+    pub fn max_constraint_violation(&self) -> f64 {
+        self.constraint_violation
+            .iter()
+            .copied()
+            .fold(0.0, f64::max)
+    }
+}
+
+/// A run that stopped early: the error and what was computed up to it.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("{error}")]
+pub struct RunError {
+    pub error: StepError,
+    pub partial: Trajectory,
+}
+
+fn max_abs(x: &[f64]) -> f64 {
+    x.iter().fold(0.0, |m, v| m.max(v.abs()))
+}
+
+/// Integrates from (q0, v0) over the grid with the BEM scheme.
+pub fn simulate(
+    system: &System,
+    q0: Vec<f64>,
+    v0: Vec<f64>,
+    grid: TimeGrid,
+    settings: NewtonSettings,
+) -> Result<Trajectory, RunError> {
+    let mut stepper = BemStepper::new(system, settings);
+    let mut traj = Trajectory::default();
+    let m = system.constraint_count();
+    traj.energy.push(EnergyRecord {
+        t: grid.start,
+        kinetic: system.kinetic_energy(&v0),
+        potential: system.potential_energy(&q0),
+        ..EnergyRecord::default()
+    });
+    traj.constraint_violation
+        .push(max_abs(&system.constraint_values(&q0)));
+    traj.q.push(q0);
+    traj.v.push(v0);
+    traj.lambda.push(vec![0.0; m]);
+    traj.iterations.push(0);
+
+    for n in 0..grid.steps {
+        let (q0, v0) = (&traj.q[n], &traj.v[n]);
+        let start = StepStart {
+            step: n + 1,
+            t: grid.time(n),
+            dt: grid.dt,
+            q: q0,
+            v: v0,
+        };
+        // Extrapolate Δq from the previous step; at the start use Δt v_0.
+        let guess: Vec<f64> = if n > 0 {
+            let qp = &traj.q[n - 1];
+            (0..q0.len()).map(|i| 2.0 * q0[i] - qp[i]).collect()
+        } else {
+            (0..q0.len()).map(|i| q0[i] + grid.dt * v0[i]).collect()
+        };
+        let solution = match stepper.step(&start, &guess, &traj.lambda[n]) {
+            Ok(s) => s,
+            Err(error) => {
+                return Err(RunError {
+                    error,
+                    partial: traj,
+                });
+            }
+        };
+        let record = energy_step(system, &start, &solution.q, &solution.v, &traj.energy[n]);
+        traj.energy.push(record);
+        traj.constraint_violation
+            .push(max_abs(&system.constraint_values(&solution.q)));
+        traj.iterations.push(solution.iterations);
+        if n == 0 {
+            traj.lambda[0] = solution.lambda.clone();
+        }
+        traj.q.push(solution.q);
+        traj.v.push(solution.v);
+        traj.lambda.push(solution.lambda);
+    }
+    Ok(traj)
+}
+
+/// Energy record at t_{n+1} and the residual R_n of the step.
+pub fn energy_step(
+    system: &System,
+    start: &StepStart,
+    q1: &[f64],
+    v1: &[f64],
+    previous: &EnergyRecord,
+) -> EnergyRecord {
+    let (q0, dt) = (start.q, start.dt);
+    let dissipation: f64 = system
+        .dissipators
+        .iter()
+        .map(|d| d.dissipation(q0, q1, dt))
+        .sum();
+    let mut loads = vec![0.0; q0.len()];
+    for f in &system.inputs {
+        f.add_force(start.t + 0.5 * dt, q0, q1, &mut loads);
+    }
+    let work: f64 = (0..q0.len()).map(|i| loads[i] * (q1[i] - q0[i])).sum();
+    let kinetic = system.kinetic_energy(v1);
+    let potential = system.potential_energy(q1);
+    let residual = (kinetic + potential) - previous.hamiltonian() + dissipation - work;
+    EnergyRecord {
+        t: start.t + dt,
+        kinetic,
+        potential,
+        dissipated: previous.dissipated + dissipation,
+        input_work: previous.input_work + work,
+        residual,
+    }
+}
