@@ -33,8 +33,8 @@ pub struct NewtonSettings {
 impl Default for NewtonSettings {
     fn default() -> Self {
         Self {
-            tolerance: 1e-14,
-            stagnation_tolerance: 1e-9,
+            tolerance: 1e-15,
+            stagnation_tolerance: 1e-11,
             max_iterations: 30,
         }
     }
