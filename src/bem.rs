@@ -140,7 +140,7 @@ impl<'s> BemStepper<'s> {
                 col: 0,
             };
             c.discrete_jacobian(q0, q1, &mut sink);
-            c.value(q1, &mut rc[row..row + c.len()]);
+            c.value(q1, &mut rc[row..row + c.rows()]);
         });
         rq.iter_mut().zip(&gt_lambda.out).for_each(|(r, g)| *r += g);
         r
@@ -168,7 +168,7 @@ impl<'s> BemStepper<'s> {
             f.add_force_derivative(t_mid, q0, q1, &mut negated);
         }
         sys.for_each_constraint(|row, c| {
-            let l = &lambda[row..row + c.len()];
+            let l = &lambda[row..row + c.rows()];
             c.discrete_jacobian_transpose_derivative(q0, q1, l, a);
             c.discrete_jacobian(
                 q0,

@@ -939,7 +939,7 @@ pub fn build(
     let gv = g.mul_vec(&v0);
     let mut worst: Option<(String, f64, &str)> = None;
     sys.for_each_constraint(|row, c| {
-        for k in row..row + c.len() {
+        for k in row..row + c.rows() {
             for (value, scale, what) in
                 [(phi[k], scale_q, "position"), (gv[k], scale_v, "velocity")]
             {

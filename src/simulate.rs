@@ -101,7 +101,7 @@ impl Trajectory {
 #[error("{error}")]
 pub struct RunError {
     pub error: StepError,
-    pub partial: Trajectory,
+    pub partial: Box<Trajectory>,
 }
 
 fn max_abs(x: &[f64]) -> f64 {
@@ -153,7 +153,7 @@ pub fn simulate(
             Err(error) => {
                 return Err(RunError {
                     error,
-                    partial: traj,
+                    partial: Box::new(traj),
                 });
             }
         };

@@ -49,7 +49,7 @@ fn every_constraint_satisfies_the_directionality_identity() {
                 let dq: Vec<f64> = q1.iter().zip(&q0).map(|(a, b)| a - b).collect();
                 let lhs = g.mul_vec(&dq);
                 let (p0, p1) = (value(c.as_ref(), &q0), value(c.as_ref(), &q1));
-                for k in 0..c.len() {
+                for k in 0..c.rows() {
                     let rhs = p1[k] - p0[k];
                     let scale = 1.0 + p0[k].abs() + p1[k].abs();
                     assert!(
@@ -139,7 +139,7 @@ fn constraint_jacobians_match_finite_differences() {
                 qp[j] += h;
                 qm[j] -= h;
                 let (vp, vm) = (value(c.as_ref(), &qp), value(c.as_ref(), &qm));
-                for i in 0..c.len() {
+                for i in 0..c.rows() {
                     let fd = (vp[i] - vm[i]) / (2.0 * h);
                     assert!(
                         (fd - g.get(i, j)).abs() <= 1e-7 * (1.0 + fd.abs()),
@@ -237,8 +237,8 @@ fn every_dissipative_element_dissipates_exactly_and_never_negative() {
 
 #[test]
 fn sinc_and_its_derivative_match_their_closed_forms() {
-    for &h in &[0.0, 1e-9, 1e-4, 0.05, 0.099, 0.1, 0.5, 2.0, -0.07, -3.0] {
-        let exact = if h == 0.0 { 1.0 } else { (h as f64).sin() / h };
+    for &h in &[0.0_f64, 1e-9, 1e-4, 0.05, 0.099, 0.1, 0.5, 2.0, -0.07, -3.0] {
+        let exact = if h == 0.0 { 1.0 } else { h.sin() / h };
         assert!((sinc(h) - exact).abs() <= 1e-15);
         // Central difference of sinc with a step where it is accurate.
         let e = 1e-5;

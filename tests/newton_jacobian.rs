@@ -79,13 +79,13 @@ fn element_derivatives_match_finite_differences() {
         let q0 = rng.vector(n, -2.0, 2.0);
         let q1 = rng.vector(n, -2.0, 2.0);
         for c in &sys.constraints {
-            let lambda = rng.vector(c.len(), -2.0, 2.0);
+            let lambda = rng.vector(c.rows(), -2.0, 2.0);
             let mut a = DenseMatrix::zeros(n, n);
             c.discrete_jacobian_transpose_derivative(&q0, &q1, &lambda, &mut a);
             let fd = fd_jacobian(&q1, n, |y| {
                 let g = discrete_jacobian(c.as_ref(), &q0, y);
                 (0..n)
-                    .map(|j| (0..c.len()).map(|i| g.get(i, j) * lambda[i]).sum())
+                    .map(|j| (0..c.rows()).map(|i| g.get(i, j) * lambda[i]).sum())
                     .collect()
             });
             check_matrix(&a, &fd, c.name());

@@ -69,7 +69,7 @@ impl Constraint for AugmentedAngle {
         &self.name
     }
 
-    fn len(&self) -> usize {
+    fn rows(&self) -> usize {
         1
     }
 

@@ -20,7 +20,7 @@ impl Constraint for QuadraticConstraint {
         &self.name
     }
 
-    fn len(&self) -> usize {
+    fn rows(&self) -> usize {
         self.functions.len()
     }
 

@@ -25,7 +25,8 @@ use crate::linalg::{Offset, Sink};
 /// Holonomic constraints Φ(q) ∈ ℝ^len.
 pub trait Constraint: Send + Sync {
     fn name(&self) -> &str;
-    fn len(&self) -> usize;
+    /// Number of constraint equations.
+    fn rows(&self) -> usize;
     /// Φ(q).
     fn value(&self, q: &[f64], out: &mut [f64]);
     /// G(q) = ∂Φ/∂q, rows `0..len`.
@@ -104,7 +105,7 @@ impl System {
 
     /// Number of constraint equations m.
     pub fn constraint_count(&self) -> usize {
-        self.constraints.iter().map(|c| c.len()).sum()
+        self.constraints.iter().map(|c| c.rows()).sum()
     }
 
     /// Φ(q) of all constraints, stacked in order.
@@ -112,8 +113,8 @@ impl System {
         let mut out = vec![0.0; self.constraint_count()];
         let mut row = 0;
         for c in &self.constraints {
-            c.value(q, &mut out[row..row + c.len()]);
-            row += c.len();
+            c.value(q, &mut out[row..row + c.rows()]);
+            row += c.rows();
         }
         out
     }
@@ -123,7 +124,7 @@ impl System {
         let mut row = 0;
         for c in &self.constraints {
             f(row, c.as_ref());
-            row += c.len();
+            row += c.rows();
         }
     }
 

@@ -56,19 +56,19 @@ pub fn run(s: &Scenario) -> Trajectory {
 
 /// The dense m×n matrix G(q) of one constraint.
 pub fn jacobian(c: &dyn Constraint, q: &[f64]) -> DenseMatrix {
-    let mut g = DenseMatrix::zeros(c.len(), q.len());
+    let mut g = DenseMatrix::zeros(c.rows(), q.len());
     c.jacobian(q, &mut g);
     g
 }
 
 pub fn discrete_jacobian(c: &dyn Constraint, q0: &[f64], q1: &[f64]) -> DenseMatrix {
-    let mut g = DenseMatrix::zeros(c.len(), q0.len());
+    let mut g = DenseMatrix::zeros(c.rows(), q0.len());
     c.discrete_jacobian(q0, q1, &mut g);
     g
 }
 
 pub fn value(c: &dyn Constraint, q: &[f64]) -> Vec<f64> {
-    let mut out = vec![0.0; c.len()];
+    let mut out = vec![0.0; c.rows()];
     c.value(q, &mut out);
     out
 }

@@ -1,0 +1,343 @@
+//! The `servodyn` command: a successful run writes the documented files; bad input exits
+//! non-zero with a message naming the file and the key, and leaves no output behind.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use common::manifest_path;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_servodyn"))
+}
+
+/// A fresh scratch directory for one test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("servodyn-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn pendulum_text() -> String {
+    std::fs::read_to_string(manifest_path("trajectories/pendulum.toml")).unwrap()
+}
+
+struct Outcome {
+    code: i32,
+    stderr: String,
+    stdout: String,
+}
+
+fn run_with(dir: &Path, scenario: &Path, extra: &[&str]) -> Outcome {
+    let out = bin()
+        .arg("run")
+        .arg(scenario)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .args(extra)
+        .output()
+        .unwrap();
+    Outcome {
+        code: out.status.code().unwrap_or(-1),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+    }
+}
+
+#[test]
+fn run_writes_states_and_energy_with_headers() {
+    let dir = scratch("ok");
+    let o = run_with(&dir, &manifest_path("trajectories/pendulum.toml"), &[]);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    for key in ["steps", "newton", "max |R_n|", "max |Φ|", "A_D"] {
+        assert!(o.stdout.contains(key), "summary lacks {key}: {}", o.stdout);
+    }
+    let states = std::fs::read_to_string(dir.join("out/states.csv")).unwrap();
+    assert_eq!(states.lines().next().unwrap(), "t,hinge,bar.x,bar.y");
+    assert_eq!(states.lines().count(), 1 + 1001);
+    let energy = std::fs::read_to_string(dir.join("out/energy.csv")).unwrap();
+    assert_eq!(
+        energy.lines().next().unwrap(),
+        "t,kinetic,potential,hamiltonian,dissipated,input_work,residual"
+    );
+    // First row: residual 0; every row parses as numbers.
+    let first: Vec<f64> = energy
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert_eq!(first[6], 0.0);
+    for line in energy.lines().skip(1) {
+        assert_eq!(
+            line.split(',').filter(|x| x.parse::<f64>().is_ok()).count(),
+            7
+        );
+    }
+    // No temporary files left behind.
+    let names: Vec<String> = std::fs::read_dir(dir.join("out"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names.len(), 2, "{names:?}");
+}
+
+#[test]
+fn set_overrides_change_the_run() {
+    let dir = scratch("set");
+    let o = run_with(
+        &dir,
+        &manifest_path("trajectories/pendulum.toml"),
+        &[
+            "--set",
+            "joints.hinge.friction.d=0",
+            "--set",
+            "time.end=1.0",
+        ],
+    );
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let energy = std::fs::read_to_string(dir.join("out/energy.csv")).unwrap();
+    assert_eq!(energy.lines().count(), 1 + 101);
+    let last: Vec<f64> = energy
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert_eq!(last[4], 0.0, "no friction, no dissipation");
+}
+
+/// (case name, edit of the pendulum file or None for a raw text, extra args, expected fragments)
+struct Bad {
+    name: &'static str,
+    text: String,
+    args: Vec<&'static str>,
+    expect: Vec<&'static str>,
+    code: i32,
+}
+
+fn edit(from: &str, to: &str) -> String {
+    let t = pendulum_text();
+    assert!(t.contains(from), "fixture lacks {from}");
+    t.replacen(from, to, 1)
+}
+
+#[test]
+fn bad_input_fails_clearly_and_writes_nothing() {
+    let cases = vec![
+        Bad {
+            name: "unknown-key",
+            text: edit("mass = 1.0 # kg", "masss = 1.0"),
+            args: vec![],
+            expect: vec!["masss", "line 14"],
+            code: 3,
+        },
+        Bad {
+            name: "missing-mass",
+            text: edit("mass = 1.0 # kg", ""),
+            args: vec![],
+            expect: vec!["missing field `mass`"],
+            code: 3,
+        },
+        Bad {
+            name: "missing-body",
+            text: edit("child = \"bar\"", "child = \"rod\""),
+            args: vec![],
+            expect: vec!["joints[hinge].child", "no body named `rod`"],
+            code: 3,
+        },
+        Bad {
+            name: "missing-parent",
+            text: edit("parent = \"ground\"", "parent = \"wall\""),
+            args: vec![],
+            expect: vec!["joints[hinge].parent", "wall"],
+            code: 3,
+        },
+        Bad {
+            name: "negative-mass",
+            text: edit("mass = 1.0 # kg", "mass = -1.0"),
+            args: vec![],
+            expect: vec!["bodies[bar].mass", "positive"],
+            code: 3,
+        },
+        Bad {
+            name: "zero-dt",
+            text: edit("dt = 0.01 # s", "dt = 0.0"),
+            args: vec![],
+            expect: vec!["time.dt", "positive"],
+            code: 3,
+        },
+        Bad {
+            name: "negative-dt",
+            text: edit("dt = 0.01 # s", "dt = -0.01"),
+            args: vec![],
+            expect: vec!["time.dt"],
+            code: 3,
+        },
+        Bad {
+            name: "dt-longer-than-run",
+            text: edit("dt = 0.01 # s", "dt = 20.0"),
+            args: vec![],
+            expect: vec!["time.dt", "longer"],
+            code: 3,
+        },
+        Bad {
+            name: "malformed-number",
+            text: edit("mass = 1.0 # kg", "mass = 1.0.0"),
+            args: vec![],
+            expect: vec!["mass = 1.0.0", "line 14"],
+            code: 3,
+        },
+        Bad {
+            name: "wrong-type",
+            text: edit("mass = 1.0 # kg", "mass = \"heavy\""),
+            args: vec![],
+            expect: vec!["mass = \"heavy\"", "expected f64"],
+            code: 3,
+        },
+        Bad {
+            name: "negative-friction",
+            text: edit("friction = { d = 0.05 }", "friction = { d = -0.05 }"),
+            args: vec![],
+            expect: vec!["joints[hinge].friction.d"],
+            code: 3,
+        },
+        Bad {
+            name: "unknown-law",
+            text: edit(
+                "friction = { d = 0.05 }",
+                "friction = { law = \"coulomb\", d = 0.05 }",
+            ),
+            args: vec![],
+            expect: vec!["joints[hinge].friction.law", "coulomb"],
+            code: 3,
+        },
+        Bad {
+            name: "unknown-joint-type",
+            text: edit("name = \"hinge\"", "name = \"hinge\"\ntype = \"slider\""),
+            args: vec![],
+            expect: vec!["joints[hinge].type", "slider"],
+            code: 3,
+        },
+        Bad {
+            name: "bad-width",
+            text: edit("width = 0.05", "width = 0.0"),
+            args: vec![],
+            expect: vec!["bodies[bar].bar.width"],
+            code: 3,
+        },
+        Bad {
+            name: "duplicate-name",
+            text: edit("name = \"hinge\"", "name = \"bar\""),
+            args: vec![],
+            expect: vec!["used twice"],
+            code: 3,
+        },
+        Bad {
+            name: "set-without-value",
+            text: pendulum_text(),
+            args: vec!["--set", "time.dt"],
+            expect: vec!["--set time.dt", "KEY=VALUE"],
+            code: 3,
+        },
+        Bad {
+            name: "set-unknown-entry",
+            text: pendulum_text(),
+            args: vec!["--set", "joints.knee.friction.d=1"],
+            expect: vec!["joints", "knee", "hinge"],
+            code: 3,
+        },
+        Bad {
+            name: "set-unknown-key",
+            text: pendulum_text(),
+            args: vec!["--set", "time.stop=3"],
+            expect: vec!["--set", "stop"],
+            code: 3,
+        },
+        Bad {
+            name: "set-negative-mass",
+            text: pendulum_text(),
+            args: vec!["--set", "bodies.bar.mass=-2"],
+            expect: vec!["bodies[bar].mass"],
+            code: 3,
+        },
+        Bad {
+            name: "newton-fails",
+            text: pendulum_text(),
+            args: vec!["--set", "newton.max_iterations=1"],
+            expect: vec![
+                "Newton failed at step 1",
+                "t = 0.01",
+                "residual",
+                "iterations",
+            ],
+            code: 4,
+        },
+    ];
+    for case in cases {
+        let dir = scratch(case.name);
+        let file = dir.join(format!("{}.toml", case.name));
+        std::fs::write(&file, &case.text).unwrap();
+        let o = run_with(&dir, &file, &case.args);
+        assert_eq!(
+            o.code, case.code,
+            "{}: exit code, stderr: {}",
+            case.name, o.stderr
+        );
+        assert!(
+            o.stderr.contains(&file.display().to_string()) || case.name.starts_with("set-"),
+            "{}: message does not name the file: {}",
+            case.name,
+            o.stderr
+        );
+        for fragment in &case.expect {
+            assert!(
+                o.stderr.contains(fragment),
+                "{}: message lacks `{fragment}`: {}",
+                case.name,
+                o.stderr
+            );
+        }
+        assert!(
+            !o.stderr.contains("panicked"),
+            "{}: {}",
+            case.name,
+            o.stderr
+        );
+        assert!(
+            !dir.join("out").exists(),
+            "{}: output directory was created",
+            case.name
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+#[test]
+fn missing_file_is_named() {
+    let dir = scratch("missing");
+    let o = run_with(&dir, &dir.join("nope.toml"), &[]);
+    assert_eq!(o.code, 3);
+    assert!(
+        o.stderr.contains("nope.toml") && o.stderr.contains("cannot read"),
+        "{}",
+        o.stderr
+    );
+    assert!(!dir.join("out").exists());
+}
+
+#[test]
+fn help_teaches_the_tool() {
+    let out = bin().arg("run").arg("--help").output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    for key in ["states.csv", "energy.csv", "--set", "--out"] {
+        assert!(text.contains(key), "run --help lacks {key}");
+    }
+    let out = bin().arg("--help").output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("Exit codes"), "{text}");
+}
