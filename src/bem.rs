@@ -8,7 +8,10 @@
 //! r_Φ = Φ(q_{n+1}),
 //!
 //! where F_D are the dissipative step forces (joint friction, dampers) and F_in the prescribed
-//! inputs at t_{n+1/2}. The Newton matrix is assembled analytically from the elements.
+//! inputs at t_{n+1/2}. With servo constraints (eq. 30) the actuator magnitudes μ join the
+//! unknowns, x = [q_{n+1}, λ̄, μ], the momentum rows gain −Bᵀμ and the rows
+//! r_C = Φ_C(q_{n+1}, t_{n+1}) are added. The Newton matrix is assembled analytically from the
+//! elements.
 //!
 //! Convergence is judged on a scaled residual: each momentum row is turned into a coordinate
 //! error by the factor Δt²/(2 M_ii) (for massless augmented angles the mean body mass is used),
@@ -59,6 +62,8 @@ pub struct StepSolution {
     pub q: Vec<f64>,
     pub v: Vec<f64>,
     pub lambda: Vec<f64>,
+    /// Actuator magnitudes μ of the step (constant over [t_n, t_{n+1}]).
+    pub mu: Vec<f64>,
     pub iterations: usize,
     pub residual: f64,
 }
@@ -85,7 +90,7 @@ pub struct BemStepper<'s> {
 impl<'s> BemStepper<'s> {
     pub fn new(system: &'s System, settings: NewtonSettings) -> Self {
         let n = system.dim();
-        let m = system.constraint_count();
+        let m = system.constraint_count() + system.servo_count();
         let positive: Vec<f64> = system.mass.iter().copied().filter(|&x| x > 0.0).collect();
         let mean = if positive.is_empty() {
             1.0
@@ -106,15 +111,24 @@ impl<'s> BemStepper<'s> {
         }
     }
 
-    /// r(x) of the step for x = [q_{n+1}, λ̄].
+    /// Number of unknowns [q_{n+1}, λ̄, μ].
+    pub fn unknowns(&self) -> usize {
+        let s = self.system;
+        s.dim() + s.constraint_count() + s.actuators.len()
+    }
+
+    /// r(x) of the step for x = [q_{n+1}, λ̄, μ].
     pub fn residual(&self, start: &StepStart, x: &[f64]) -> Vec<f64> {
         let sys = self.system;
         let n = sys.dim();
+        let m = sys.constraint_count();
         let (q0, v0, dt) = (start.q, start.v, start.dt);
-        let (q1, lambda) = x.split_at(n);
+        let (q1, rest) = x.split_at(n);
+        let (lambda, mu) = rest.split_at(m);
         let t_mid = start.t + 0.5 * dt;
-        let mut r = vec![0.0; x.len()];
-        let (rq, rc) = r.split_at_mut(n);
+        let mut r = vec![0.0; n + m + sys.servo_count()];
+        let (rq, rest) = r.split_at_mut(n);
+        let (rc, rs) = rest.split_at_mut(m);
         for i in 0..n {
             rq[i] = 2.0 * sys.mass[i] * (q1[i] - q0[i] - dt * v0[i]) / (dt * dt);
         }
@@ -128,7 +142,11 @@ impl<'s> BemStepper<'s> {
         for f in &sys.inputs {
             f.add_force(t_mid, q0, q1, &mut loads);
         }
+        for (a, &u) in sys.actuators.iter().zip(mu) {
+            loads[a.coordinate] += u;
+        }
         rq.iter_mut().zip(&loads).for_each(|(r, l)| *r -= l);
+        rs.copy_from_slice(&sys.servo_values(q1, start.t + dt));
         let mut gt_lambda = TransposeTimes {
             lambda,
             out: vec![0.0; n],
@@ -150,8 +168,10 @@ impl<'s> BemStepper<'s> {
     pub fn assemble_matrix(&self, start: &StepStart, x: &[f64], a: &mut DenseMatrix) {
         let sys = self.system;
         let n = sys.dim();
+        let m = sys.constraint_count();
         let (q0, dt) = (start.q, start.dt);
-        let (q1, lambda) = x.split_at(n);
+        let (q1, rest) = x.split_at(n);
+        let lambda = &rest[..m];
         let t_mid = start.t + 0.5 * dt;
         a.clear();
         for i in 0..n {
@@ -188,6 +208,10 @@ impl<'s> BemStepper<'s> {
                 },
             );
         });
+        for (j, act) in sys.actuators.iter().enumerate() {
+            a.add(act.coordinate, n + m + j, -1.0);
+        }
+        sys.add_servo_jacobian(q1, n + m, a);
     }
 
     /// The scaled residual norm used for convergence.
@@ -202,15 +226,21 @@ impl<'s> BemStepper<'s> {
         momentum.chain(constraints).fold(0.0, f64::max)
     }
 
-    /// Solves one step from the guesses `q_guess` and `lambda_guess`.
+    /// Solves one step from the guesses for q_{n+1}, λ̄ and μ.
     pub fn step(
         &mut self,
         start: &StepStart,
         q_guess: &[f64],
         lambda_guess: &[f64],
+        mu_guess: &[f64],
     ) -> Result<StepSolution, StepError> {
         let n = self.system.dim();
-        let mut x: Vec<f64> = q_guess.iter().chain(lambda_guess).copied().collect();
+        let mut x: Vec<f64> = q_guess
+            .iter()
+            .chain(lambda_guess)
+            .chain(mu_guess)
+            .copied()
+            .collect();
         let scale = |x: &[f64]| x[..n].iter().fold(1.0_f64, |m, v| m.max(v.abs()));
         let fail = |iterations, residual, reason: &str| StepError {
             step: start.step,
@@ -219,6 +249,13 @@ impl<'s> BemStepper<'s> {
             residual,
             reason: reason.to_string(),
         };
+        if self.system.servo_count() != self.system.actuators.len() {
+            return Err(fail(
+                0,
+                f64::NAN,
+                "the number of actuators differs from the number of servo equations",
+            ));
+        }
         let mut r = self.residual(start, &x);
         let mut norm = self.scaled_norm(start, &r);
         let mut previous = f64::INFINITY;
@@ -230,6 +267,7 @@ impl<'s> BemStepper<'s> {
             let stagnated =
                 norm <= self.settings.stagnation_tolerance * level && norm > 0.1 * previous;
             if norm <= self.settings.tolerance * level || stagnated {
+                let m = self.system.constraint_count();
                 let q1 = x[..n].to_vec();
                 let v1 = (0..n)
                     .map(|i| 2.0 * (q1[i] - start.q[i]) / start.dt - start.v[i])
@@ -237,7 +275,8 @@ impl<'s> BemStepper<'s> {
                 return Ok(StepSolution {
                     q: q1,
                     v: v1,
-                    lambda: x[n..].to_vec(),
+                    lambda: x[n..n + m].to_vec(),
+                    mu: x[n + m..].to_vec(),
                     iterations: iteration,
                     residual: norm,
                 });

@@ -7,10 +7,16 @@
 //! mechanism from a TOML file; [`output`] writes the results.
 
 pub mod bem;
+pub mod commands;
+pub mod figures;
 pub mod linalg;
 pub mod mechanism;
 pub mod model;
 pub mod output;
+pub mod path;
+pub mod plot;
 pub mod quadratic;
+pub mod report;
 pub mod scenario;
 pub mod simulate;
+pub mod start;

@@ -5,33 +5,32 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use servodyn::output::{energy_table, states_table, write_files};
-use servodyn::scenario::{self, Scenario};
-use servodyn::simulate::{Trajectory, simulate};
-
-/// Exit code for an invalid scenario file or `--set` override.
-const EXIT_SCENARIO: u8 = 3;
-/// Exit code for a run that failed (Newton did not converge).
-const EXIT_RUN: u8 = 4;
-/// Exit code for results that could not be written.
-const EXIT_OUTPUT: u8 = 5;
+use servodyn::commands::{self, Failure};
 
 #[derive(Parser)]
 #[command(
     name = "servodyn",
     version,
-    about = "Energy-consistent multibody dynamics with joint friction (BEM scheme, rotationless formulation)",
+    about = "Energy-consistent multibody dynamics with joint friction, and servo-constraint inverse dynamics",
     long_about = "servodyn integrates planar multibody systems in the rotationless (director) \
 formulation with the BEM scheme of Uhlar & Betsch: mid-point rule, discrete gradients and \
 discrete constraint Jacobians, so that the energy balance H_{n+1} - H_n + ΔD - ΔW = 0 holds at \
 every step to round-off. Joint angles are augmented coordinates on which viscous joint friction \
 and torques act.\n\n\
-A scenario file (TOML, see trajectories/README.md) describes the mechanism, its initial state \
-and the time step.",
-    after_help = "Examples:\n  servodyn run trajectories/pendulum.toml --out out/pendulum\n  \
-servodyn run trajectories/pendulum.toml --out out/free --set joints.hinge.friction.d=0\n\n\
-Exit codes: 0 success, 2 usage error, 3 invalid scenario or override, 4 the run failed \
-(Newton did not converge; the message gives step, time and residual), 5 results could not be written."
+Servo constraints prescribe the path of a point of the mechanism; servodyn then computes the \
+actuator torques that make it follow the path (inverse dynamics, also for underactuated \
+mechanisms), with or without joint friction.\n\n\
+A scenario file (TOML, see trajectories/README.md) describes the mechanism, its initial state, \
+the servo path and the time step.",
+    after_help = "Examples:\n  \
+servodyn compare trajectories/three_bar.toml --damping 0,3000 --out out/three_bar\n  \
+servodyn run trajectories/three_bar.toml --out out/three_bar_d3000\n  \
+servodyn replay trajectories/three_bar.toml --torques out/three_bar_d3000/torques.csv --out out/replay\n  \
+servodyn run trajectories/pendulum.toml --out out/free --set joints.hinge.friction.d=0\n  \
+servodyn figures\n\n\
+Exit codes: 0 success, 2 usage error, 3 invalid scenario, override or torque file (the message \
+names the file and the key or line), 4 the run failed (Newton did not converge: the message gives \
+step, time and residual), 5 results could not be written."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -40,114 +39,113 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Simulate a scenario and write states.csv and energy.csv.
-    #[command(
-        long_about = "Simulate a scenario and write DIR/states.csv (t, every augmented joint \
-angle [rad], every body's centre of mass [m], every particle coordinate [m]) and DIR/energy.csv \
-(t, kinetic, potential, hamiltonian, accumulated dissipated energy, accumulated input work, and \
-the residual of the step ending at t) [J]. Prints a summary of the run. Files are written only \
-when the run succeeds, each through a temporary file that is renamed into place."
-    )]
+    /// Simulate a scenario; with servo constraints, compute the actuator torques.
+    #[command(long_about = "Simulate a scenario and write, in DIR:\n\
+- states.csv: t, every augmented joint angle [rad], every body's centre of mass [m], every \
+particle coordinate [m], and for every servo its target (NAME.target_x, NAME.target_y) and its \
+error NAME.error = |y - s| [m];\n\
+- energy.csv: t, kinetic, potential, hamiltonian, dissipated (accumulated), input_work \
+(accumulated), residual (of the step ending at t) [J];\n\
+- torques.csv (servo scenarios): t = the step mid-point t_{n+1/2}, one column per actuator \
+[N m]; the torque of a step is constant over the step.\n\n\
+Prints a summary: Newton iterations, energy residual, constraint and servo errors, peak and RMS \
+torque per actuator, input work, dissipated energy, final joint angles. Files are written only \
+when the run succeeds, each through a temporary file that is renamed into place.")]
     Run {
         /// The scenario file (TOML).
         scenario: PathBuf,
         /// Output directory (created if needed).
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
-        /// Override a scenario key, TOML dotted path; entries of arrays are selected by name,
-        /// e.g. `--set joints.hinge.friction.d=0` or `--set time.dt=0.01`. Repeatable.
+        /// Override a scenario key, TOML dotted path; array entries are selected by name,
+        /// e.g. `--set joints.joint3.friction.d=0` or `--set time.dt=0.01`. Repeatable.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+    },
+    /// Run a scenario once per joint-friction value and compare torques, energy and motion.
+    #[command(
+        long_about = "Run the scenario once per value of --damping, with viscous friction \
+d on every augmented joint, and write in DIR: torques.png (one panel per actuator, one curve per \
+setting, as the paper's Figs. 7/8), energy.png (H, A_D, input work and H + A_D - W per setting), \
+strobe_d_VALUE.png (the mechanism at regular times, the path and the final position), \
+summary.csv (one row per setting) and one directory d_VALUE with the CSV files of each run. \
+Prints the summary figures side by side."
+    )]
+    Compare {
+        /// The scenario file (TOML).
+        scenario: PathBuf,
+        /// Friction coefficients d [N m s/rad], comma separated, e.g. 0,3000.
+        #[arg(long, value_delimiter = ',', required = true, value_name = "D,D,...")]
+        damping: Vec<f64>,
+        /// Output directory (created if needed).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Override a scenario key for every setting (see `run --help`). Repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Drive the mechanism with a torque table and see how far it strays from the servo path.
+    #[command(
+        long_about = "Forward simulation of the scenario's mechanism without its servo \
+constraints, driven by the torques of a table (t, one column per actuator, as written by `run`; \
+each torque is held constant over its step). The scenario's time grid must match the table's \
+mid-points. Writes states.csv (with the servo targets and errors) and energy.csv in DIR and \
+reports the largest deviation of each servo point from its path."
+    )]
+    Replay {
+        /// The scenario file (TOML).
+        scenario: PathBuf,
+        /// The torque table (CSV).
+        #[arg(long, value_name = "FILE.csv")]
+        torques: PathBuf,
+        /// Output directory (created if needed).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Override a scenario key (see `run --help`). Repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Regenerate every PNG in figures/ from the shipped scenarios.
+    Figures {
+        /// Directory of the shipped scenarios.
+        #[arg(long, default_value = "trajectories", value_name = "DIR")]
+        scenarios: PathBuf,
+        /// Where the PNGs go.
+        #[arg(long, default_value = "figures", value_name = "DIR")]
+        out: PathBuf,
     },
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match cli.command {
-        Command::Run { scenario, out, set } => run(scenario, out, set),
-    }
-}
-
-fn run(path: PathBuf, out: PathBuf, set: Vec<String>) -> ExitCode {
-    let scn = match scenario::load(&path, &set) {
-        Ok(s) => s,
+    let result = match cli.command {
+        Command::Run { scenario, out, set } => commands::run(&scenario, &out, &set),
+        Command::Compare {
+            scenario,
+            damping,
+            out,
+            set,
+        } => commands::compare(&scenario, &out, &set, &damping),
+        Command::Replay {
+            scenario,
+            torques,
+            out,
+            set,
+        } => commands::replay(&scenario, &torques, &out, &set),
+        Command::Figures { scenarios, out } => commands::figures(&scenarios, &out).map(|written| {
+            for p in written {
+                println!("wrote {}", p.display());
+            }
+        }),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
-            return ExitCode::from(EXIT_SCENARIO);
-        }
-    };
-    let m = &scn.mechanism;
-    let traj = match simulate(&m.system, m.q0.clone(), m.v0.clone(), scn.grid, scn.newton) {
-        Ok(t) => t,
-        Err(e) => {
-            eprintln!("error: {}: {}", scn.file, e.error);
-            eprintln!("no results were written");
-            return ExitCode::from(EXIT_RUN);
-        }
-    };
-    let files = [
-        ("states.csv", states_table(m, &traj).to_csv()),
-        ("energy.csv", energy_table(&traj).to_csv()),
-    ];
-    let mut rendered = Vec::new();
-    for (name, bytes) in files {
-        match bytes {
-            Ok(b) => rendered.push((name, b)),
-            Err(e) => {
-                eprintln!("error: cannot render {name}: {e}");
-                return ExitCode::from(EXIT_OUTPUT);
+            if matches!(e, Failure::Run(_)) {
+                eprintln!("no results were written");
             }
+            ExitCode::from(e.exit_code())
         }
     }
-    if let Err(e) = write_files(&out, &rendered) {
-        eprintln!("error: cannot write results to {}: {e}", out.display());
-        return ExitCode::from(EXIT_OUTPUT);
-    }
-    print_summary(&scn, &traj);
-    println!("wrote {}/states.csv and energy.csv", out.display());
-    ExitCode::SUCCESS
-}
-
-fn print_summary(scn: &Scenario, traj: &Trajectory) {
-    let steps = traj.len() - 1;
-    let iters = &traj.iterations[1..];
-    let mean = iters.iter().sum::<usize>() as f64 / steps.max(1) as f64;
-    let max = iters.iter().copied().max().unwrap_or(0);
-    let e = traj.energy_scale();
-    let last = traj.energy.last().expect("a run has a first state");
-    let m = &scn.mechanism;
-    println!("scenario   {}", scn.file);
-    if let Some(d) = &scn.spec.description {
-        println!("           {d}");
-    }
-    println!(
-        "model      {} bodies, {} particles, {} augmented angles; {} coordinates, {} constraints",
-        m.bodies.len(),
-        m.particles.len(),
-        m.angles.len(),
-        m.system.dim(),
-        m.system.constraint_count()
-    );
-    println!(
-        "steps      {steps} × Δt = {} s, t = {} … {} s",
-        scn.grid.dt, scn.grid.start, last.t
-    );
-    println!("newton     {mean:.2} iterations per step on average, {max} at most");
-    println!(
-        "energy     max |R_n| = {:.3e} J ({:.3e} of E = max(T + |V|) = {:.6e} J)",
-        traj.max_abs_residual(),
-        traj.max_abs_residual() / e.max(f64::MIN_POSITIVE),
-        e
-    );
-    println!(
-        "constraint max |Φ| = {:.3e}",
-        traj.max_constraint_violation()
-    );
-    println!(
-        "final      H = {:.9e} J, A_D = {:.9e} J, W = {:.9e} J (H_0 = {:.9e} J)",
-        last.hamiltonian(),
-        last.dissipated,
-        last.input_work,
-        traj.energy[0].hamiltonian()
-    );
 }

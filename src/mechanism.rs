@@ -21,6 +21,10 @@ pub struct Mechanism {
     pub angles: Vec<JointAngle>,
     pub q0: Vec<f64>,
     pub v0: Vec<f64>,
+    /// Joint angles before and after the consistent-start solve of a servo problem.
+    pub start_moves: Vec<(String, f64, f64)>,
+    /// Each body's drawing: polylines of body-fixed points [X1, X2], in body order.
+    pub outlines: Vec<Vec<Vec<[f64; 2]>>>,
 }
 
 impl Mechanism {
@@ -49,6 +53,24 @@ impl Mechanism {
             row.extend_from_slice(&q[p.offset..p.offset + p.dim]);
         }
         row
+    }
+
+    /// World polylines of every body at q, tagged with the body's index, for pictures.
+    pub fn frame(&self, q: &[f64]) -> Vec<(usize, Vec<(f64, f64)>)> {
+        let mut out = Vec::new();
+        for (i, (b, outline)) in self.bodies.iter().zip(&self.outlines).enumerate() {
+            for line in outline {
+                let points = line
+                    .iter()
+                    .map(|&x| {
+                        let p = b.point_position(q, x);
+                        (p.x, p.y)
+                    })
+                    .collect();
+                out.push((i, points));
+            }
+        }
+        out
     }
 
     pub fn body(&self, name: &str) -> Option<&PlanarBody> {

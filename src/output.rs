@@ -6,6 +6,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::mechanism::Mechanism;
+use crate::model::servo::Servo;
+use crate::report::servo_errors;
 use crate::simulate::Trajectory;
 
 /// Header of `energy.csv`.
@@ -38,17 +40,47 @@ impl Table {
     }
 }
 
-/// `states.csv`: t, every augmented angle, every body's centre of mass, every particle.
-pub fn states_table(mech: &Mechanism, traj: &Trajectory) -> Table {
+/// `states.csv`: t, every augmented angle, every body's centre of mass, every particle, and
+/// for every servo its target s(t) and the error |y(q) − s(t)|.
+pub fn states_table(mech: &Mechanism, servos: &[Box<dyn Servo>], traj: &Trajectory) -> Table {
     let mut header = vec!["t".to_string()];
     header.extend(mech.state_columns());
+    for s in servos {
+        for axis in ["x", "y", "z"].iter().take(s.rows()) {
+            header.push(format!("{}.target_{axis}", s.name()));
+        }
+        header.push(format!("{}.error", s.name()));
+    }
+    let errors = servo_errors(servos, traj);
     let rows = traj
         .q
         .iter()
         .zip(&traj.energy)
-        .map(|(q, e)| {
+        .zip(&errors)
+        .map(|((q, e), err)| {
             let mut row = vec![e.t];
             row.extend(mech.state_values(q));
+            for (s, err) in servos.iter().zip(err) {
+                row.extend(s.target(e.t).value);
+                row.push(*err);
+            }
+            row
+        })
+        .collect();
+    Table { header, rows }
+}
+
+/// `torques.csv`: t = t_{n+1/2} and one column per actuator, the torque of step n.
+pub fn torques_table(mech: &Mechanism, traj: &Trajectory) -> Table {
+    let mut header = vec!["t".to_string()];
+    header.extend(mech.system.actuators.iter().map(|a| a.name.clone()));
+    let rows = traj
+        .torques
+        .iter()
+        .enumerate()
+        .map(|(n, mu)| {
+            let mut row = vec![0.5 * (traj.energy[n].t + traj.energy[n + 1].t)];
+            row.extend_from_slice(mu);
             row
         })
         .collect();

@@ -17,9 +17,12 @@ use crate::model::gravity::gravity;
 use crate::model::input::{PrescribedForce, TimeFunction};
 use crate::model::particle::Particle;
 use crate::model::revolute::revolute;
+use crate::model::servo::{Actuator, PointServo};
 use crate::model::spring::{PointSpring, QuadraticPotential};
+use crate::path::{Path as ServoPath, Waypoint};
 use crate::quadratic::Quadratic;
 use crate::simulate::TimeGrid;
+use crate::start::{Hold, consistent_start};
 
 /// The name that stands for the fixed ground in joints, springs and dampers.
 pub const GROUND: &str = "ground";
@@ -45,6 +48,12 @@ pub struct ScenarioFile {
     pub springs: Vec<SpringSpec>,
     #[serde(default)]
     pub dampers: Vec<DamperSpec>,
+    #[serde(default)]
+    pub servos: Vec<ServoSpec>,
+    #[serde(default)]
+    pub actuators: Vec<ActuatorSpec>,
+    #[serde(default)]
+    pub start: StartSpec,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -164,6 +173,53 @@ pub struct DamperSpec {
     pub coefficient: f64,
     pub a: EndSpec,
     pub b: EndSpec,
+}
+
+/// A servo constraint: a body point (or a particle) follows a path.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServoSpec {
+    pub name: String,
+    pub body: Option<String>,
+    pub point: Option<[f64; 2]>,
+    pub particle: Option<String>,
+    pub path: PathSpec,
+}
+
+/// A rest-to-rest path `from` → `to` on [t1, t2], or a chain of such segments through
+/// `waypoints`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PathSpec {
+    pub from: Option<Vec<f64>>,
+    pub to: Option<Vec<f64>>,
+    pub t1: Option<f64>,
+    pub t2: Option<f64>,
+    pub waypoints: Option<Vec<WaypointSpec>>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WaypointSpec {
+    pub t: f64,
+    pub point: Vec<f64>,
+}
+
+/// An actuator: an unknown torque on a joint's augmented angle.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorSpec {
+    pub name: String,
+    pub joint: String,
+}
+
+/// Settings of the consistent-start solve of servo problems.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StartSpec {
+    /// Joint names (their augmented angle is held) or body names (their orientation is held);
+    /// default: every augmented angle without an actuator.
+    pub hold: Option<Vec<String>>,
 }
 
 /// What went wrong with a scenario, with the file and the key.
@@ -428,7 +484,13 @@ pub fn build(
         )
         .chain(spec.joints.iter().map(|j| (j.name.as_str(), "joints")))
         .chain(spec.springs.iter().map(|s| (s.name.as_str(), "springs")))
-        .chain(spec.dampers.iter().map(|d| (d.name.as_str(), "dampers")));
+        .chain(spec.dampers.iter().map(|d| (d.name.as_str(), "dampers")))
+        .chain(spec.servos.iter().map(|d| (d.name.as_str(), "servos")))
+        .chain(
+            spec.actuators
+                .iter()
+                .map(|d| (d.name.as_str(), "actuators")),
+        );
     for (name, group) in all {
         let key = format!("{group}[{name}].name");
         if name.is_empty() || name.contains(['.', ',', '=', '"']) || name == GROUND {
@@ -930,6 +992,92 @@ pub fn build(
         }));
     }
 
+    // Servo constraints and actuators.
+    for a in &spec.actuators {
+        let key = format!("actuators[{}].joint", a.name);
+        let angle = mech.angle(&a.joint).ok_or_else(|| {
+            let known: Vec<&str> = mech.angles.iter().map(|x| x.joint.as_str()).collect();
+            check.err(
+                &key,
+                format!(
+                    "no joint with an augmented angle named `{}` (known: {})",
+                    a.joint,
+                    known.join(", ")
+                ),
+            )
+        })?;
+        if sys
+            .actuators
+            .iter()
+            .any(|x| x.coordinate == angle.coordinate)
+        {
+            return Err(check.err(&key, format!("joint `{}` has two actuators", a.joint)));
+        }
+        sys.actuators.push(Actuator {
+            name: a.name.clone(),
+            coordinate: angle.coordinate,
+        });
+    }
+    for sv in &spec.servos {
+        let key = |k: &str| format!("servos[{}].{k}", sv.name);
+        let point: Vec<Quadratic> = match (&sv.body, &sv.particle) {
+            (Some(b), None) => {
+                let i = body_index.get(b.as_str()).ok_or_else(|| {
+                    check.err(
+                        key("body"),
+                        format!("no body named `{b}` (known: {})", known_bodies()),
+                    )
+                })?;
+                let x = sv.point.unwrap_or([0.0, 0.0]);
+                check.finite_all(&key("point"), &x)?;
+                mech.bodies[*i].point(x).to_vec()
+            }
+            (None, Some(p)) => {
+                if sv.point.is_some() {
+                    return Err(check.err(key("point"), "a particle servo has no `point`"));
+                }
+                mech.particles
+                    .iter()
+                    .find(|x| &x.name == p)
+                    .ok_or_else(|| check.err(key("particle"), format!("no particle named `{p}`")))?
+                    .point()
+            }
+            _ => {
+                return Err(check.err(
+                    key("body"),
+                    "give exactly one of `body` (with `point`) and `particle`",
+                ));
+            }
+        };
+        let here: Vec<f64> = point.iter().map(|x| x.value(&q0)).collect();
+        let path = build_path(&check, &sv.name, &sv.path, &here)?;
+        if path.dim() != point.len() {
+            return Err(check.err(
+                key("path"),
+                format!(
+                    "the path has {} coordinates, the servo point has {}",
+                    path.dim(),
+                    point.len()
+                ),
+            ));
+        }
+        sys.servos.push(Box::new(PointServo {
+            name: sv.name.clone(),
+            point,
+            path,
+        }));
+    }
+    if sys.servo_count() != sys.actuators.len() {
+        return Err(check.err(
+            "actuators",
+            format!(
+                "{} actuators for {} servo equations: each servo equation needs one actuator (a planar point servo has 2 equations)",
+                sys.actuators.len(),
+                sys.servo_count()
+            ),
+        ));
+    }
+
     // The initial state must satisfy the constraints and their velocity form.
     let scale_q = q0.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
     let scale_v = v0.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
@@ -959,8 +1107,154 @@ pub fn build(
         ));
     }
 
+    // Drawings: the equivalent uniform bar along the long axis (E_long = M l²/12), with
+    // spokes from the centre of mass to joint points off that axis.
+    for (i, body) in mech.bodies.iter().enumerate() {
+        let [e1, e2] = body.euler;
+        let (axis, e_long) = if e2 >= e1 { (1, e2) } else { (0, e1) };
+        let half = 0.5 * (12.0 * e_long / body.mass).sqrt();
+        let end = |sgn: f64| {
+            let mut x = [0.0; 2];
+            x[axis] = sgn * half;
+            x
+        };
+        let mut outline = vec![vec![end(-1.0), end(1.0)]];
+        let points = spec.joints.iter().zip(&plans).flat_map(|(j, plan)| {
+            let mut v = Vec::new();
+            if plan.parent == Some(i) {
+                v.push(j.parent_point);
+            }
+            if plan.child == i {
+                v.push(j.child_point);
+            }
+            v
+        });
+        for p in points {
+            // Tables round E, so "on the axis" allows a small tolerance.
+            let tol = 1e-3 * half + 1e-9;
+            if p[1 - axis].abs() > tol || p[axis].abs() > half + tol {
+                outline.push(vec![[0.0, 0.0], p]);
+            }
+        }
+        mech.outlines.push(outline);
+    }
+
+    // Servo problems: a consistent start on the path.
+    if !sys.servos.is_empty() {
+        let holds = match &spec.start.hold {
+            Some(names) => {
+                let mut holds = Vec::new();
+                for name in names {
+                    if let Some(a) = mech.angle(name) {
+                        holds.push(Hold {
+                            name: name.clone(),
+                            function: Quadratic::coordinate(a.coordinate, 1.0),
+                        });
+                    } else if let Some(&i) = body_index.get(name.as_str()) {
+                        // Hold the orientation: w⊥·d1 = 0 with w the initial direction of d1.
+                        let b = &mech.bodies[i];
+                        let (c, s) = (q0[b.offset + 2], q0[b.offset + 3]);
+                        let d1 = b.vector([1.0, 0.0]);
+                        holds.push(Hold {
+                            name: name.clone(),
+                            function: d1[0].clone().scaled(-s).plus(&d1[1].clone().scaled(c)),
+                        });
+                    } else {
+                        return Err(check.err(
+                            "start.hold",
+                            format!(
+                                "`{name}` is neither a joint with an augmented angle nor a body"
+                            ),
+                        ));
+                    }
+                }
+                holds
+            }
+            None => mech
+                .angles
+                .iter()
+                .filter(|a| !sys.actuators.iter().any(|x| x.coordinate == a.coordinate))
+                .map(|a| Hold {
+                    name: a.joint.clone(),
+                    function: Quadratic::coordinate(a.coordinate, 1.0),
+                })
+                .collect(),
+        };
+        let before: Vec<f64> = mech.angles.iter().map(|a| q0[a.coordinate]).collect();
+        consistent_start(&sys, &mut q0, &mut v0, grid.start, &holds)
+            .map_err(|e| check.err("servos", e))?;
+        mech.start_moves = mech
+            .angles
+            .iter()
+            .zip(before)
+            .map(|(a, b)| (a.joint.clone(), b, q0[a.coordinate]))
+            .collect();
+    }
+
     mech.system = sys;
     mech.q0 = q0;
     mech.v0 = v0;
     Ok((mech, grid, newton))
+}
+
+/// The path of a servo: `from`/`to`/`t1`/`t2`, or `waypoints`; `from` defaults to the servo
+/// point's initial position.
+fn build_path(
+    check: &Check,
+    servo: &str,
+    p: &PathSpec,
+    here: &[f64],
+) -> Result<ServoPath, ScenarioError> {
+    let key = |k: &str| format!("servos[{servo}].path.{k}");
+    let result = match (&p.waypoints, &p.to) {
+        (Some(w), None) => {
+            for (k, present) in [
+                ("from", p.from.is_some()),
+                ("t1", p.t1.is_some()),
+                ("t2", p.t2.is_some()),
+            ] {
+                if present {
+                    return Err(check.err(key(k), "not used with `waypoints`"));
+                }
+            }
+            ServoPath::new(
+                w.iter()
+                    .map(|w| Waypoint {
+                        t: w.t,
+                        point: w.point.clone(),
+                    })
+                    .collect(),
+            )
+            .map_err(|e| check.err(key("waypoints"), e))?
+        }
+        (None, Some(to)) => {
+            let t1 =
+                p.t1.ok_or_else(|| check.err(key("t1"), "missing: the path's start time"))?;
+            let t2 =
+                p.t2.ok_or_else(|| check.err(key("t2"), "missing: the path's end time"))?;
+            check.finite(&key("t1"), t1)?;
+            check.finite(&key("t2"), t2)?;
+            if t2 <= t1 {
+                return Err(check.err(key("t2"), format!("must be after t1 = {t1}, got {t2}")));
+            }
+            let from = p.from.clone().unwrap_or_else(|| here.to_vec());
+            check.finite_all(&key("from"), &from)?;
+            check.finite_all(&key("to"), to)?;
+            if from.len() != to.len() {
+                return Err(check.err(
+                    key("to"),
+                    format!("{} coordinates, `from` has {}", to.len(), from.len()),
+                ));
+            }
+            ServoPath::rest_to_rest(from, to.clone(), t1, t2)
+                .map_err(|e| check.err(key("to"), e))?
+        }
+        _ => {
+            return Err(check.err(
+                format!("servos[{servo}].path"),
+                "give `to` with `t1`, `t2` (and optionally `from`), or `waypoints = [{ t, point }, …]`",
+            ));
+        }
+    };
+    Ok(result)
 }

@@ -58,6 +58,9 @@ pub struct Trajectory {
     /// Multipliers λ̄ of the step ending at t_n (the first entry repeats the second).
     pub lambda: Vec<Vec<f64>>,
     pub energy: Vec<EnergyRecord>,
+    /// Actuator magnitudes μ of step n (over [t_n, t_{n+1}], belonging to t_{n+1/2});
+    /// one entry fewer than the states.
+    pub torques: Vec<Vec<f64>>,
     /// Newton iterations of the step ending at t_n (0 at the start).
     pub iterations: Vec<usize>,
     /// max |Φ(q_n)|.
@@ -148,7 +151,12 @@ pub fn simulate(
         } else {
             (0..q0.len()).map(|i| q0[i] + grid.dt * v0[i]).collect()
         };
-        let solution = match stepper.step(&start, &guess, &traj.lambda[n]) {
+        let mu_guess = traj
+            .torques
+            .last()
+            .cloned()
+            .unwrap_or_else(|| vec![0.0; system.actuators.len()]);
+        let solution = match stepper.step(&start, &guess, &traj.lambda[n], &mu_guess) {
             Ok(s) => s,
             Err(error) => {
                 return Err(RunError {
@@ -157,7 +165,15 @@ pub fn simulate(
                 });
             }
         };
-        let record = energy_step(system, &start, &solution.q, &solution.v, &traj.energy[n]);
+        let record = energy_step(
+            system,
+            &start,
+            &solution.q,
+            &solution.v,
+            &solution.mu,
+            &traj.energy[n],
+        );
+        traj.torques.push(solution.mu);
         traj.energy.push(record);
         traj.constraint_violation
             .push(max_abs(&system.constraint_values(&solution.q)));
@@ -172,12 +188,14 @@ pub fn simulate(
     Ok(traj)
 }
 
-/// Energy record at t_{n+1} and the residual R_n of the step.
+/// Energy record at t_{n+1} and the residual R_n of the step; the input work includes the
+/// actuators' μ·ΔΘ.
 pub fn energy_step(
     system: &System,
     start: &StepStart,
     q1: &[f64],
     v1: &[f64],
+    mu: &[f64],
     previous: &EnergyRecord,
 ) -> EnergyRecord {
     let (q0, dt) = (start.q, start.dt);
@@ -189,6 +207,9 @@ pub fn energy_step(
     let mut loads = vec![0.0; q0.len()];
     for f in &system.inputs {
         f.add_force(start.t + 0.5 * dt, q0, q1, &mut loads);
+    }
+    for (a, u) in system.actuators.iter().zip(mu) {
+        loads[a.coordinate] += u;
     }
     let work: f64 = (0..q0.len()).map(|i| loads[i] * (q1[i] - q0[i])).sum();
     let kinetic = system.kinetic_energy(v1);

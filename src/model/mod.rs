@@ -18,6 +18,7 @@ pub mod holonomic;
 pub mod input;
 pub mod particle;
 pub mod revolute;
+pub mod servo;
 pub mod spring;
 
 use crate::linalg::{Offset, Sink};
@@ -87,6 +88,10 @@ pub struct System {
     pub potentials: Vec<Box<dyn Potential>>,
     pub dissipators: Vec<Box<dyn Dissipative>>,
     pub inputs: Vec<Box<dyn Input>>,
+    /// Servo constraints Φ_C(q, t) = 0, enforced at t_{n+1} (eq. 30).
+    pub servos: Vec<Box<dyn servo::Servo>>,
+    /// Actuators μ realising the servo constraints through Bᵀ μ (eq. 44).
+    pub actuators: Vec<servo::Actuator>,
 }
 
 impl System {
@@ -106,6 +111,38 @@ impl System {
     /// Number of constraint equations m.
     pub fn constraint_count(&self) -> usize {
         self.constraints.iter().map(|c| c.rows()).sum()
+    }
+
+    /// Number of servo equations (equal to the number of actuators in a valid model).
+    pub fn servo_count(&self) -> usize {
+        self.servos.iter().map(|c| c.rows()).sum()
+    }
+
+    /// Φ_C(q, t) of all servo constraints, stacked in order.
+    pub fn servo_values(&self, q: &[f64], t: f64) -> Vec<f64> {
+        let mut out = vec![0.0; self.servo_count()];
+        let mut row = 0;
+        for c in &self.servos {
+            c.value(q, t, &mut out[row..row + c.rows()]);
+            row += c.rows();
+        }
+        out
+    }
+
+    /// Stacked ∂Φ_C/∂q, rows shifted by `row0`.
+    pub fn add_servo_jacobian(&self, q: &[f64], row0: usize, sink: &mut dyn Sink) {
+        let mut row = row0;
+        for c in &self.servos {
+            c.jacobian(
+                q,
+                &mut Offset {
+                    inner: sink,
+                    row,
+                    col: 0,
+                },
+            );
+            row += c.rows();
+        }
     }
 
     /// Φ(q) of all constraints, stacked in order.

@@ -1,0 +1,618 @@
+//! The work behind each subcommand: `run`, `compare`, `replay` and `figures`.
+//!
+//! Every command computes everything in memory first and writes its files at the end, each
+//! through a temporary file and a rename, so a failure leaves no half-written output.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::figures::{
+    Labelled, coordinate_figure, energy_comparison, residual_figure, strobe_figure,
+    torque_comparison,
+};
+use crate::mechanism::Mechanism;
+use crate::model::input::{PrescribedForce, TimeFunction};
+use crate::model::servo::Servo;
+use crate::output::{Table, energy_table, states_table, torques_table, write_files};
+use crate::plot::Series;
+use crate::report::Summary;
+use crate::scenario::{self, Scenario};
+use crate::simulate::{Trajectory, simulate};
+
+/// Why a command failed; each kind has its exit code.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Failure {
+    /// A scenario, override or input file is invalid (exit code 3).
+    #[error("{0}")]
+    Input(String),
+    /// The simulation failed, e.g. Newton did not converge (exit code 4).
+    #[error("{0}")]
+    Run(String),
+    /// Results could not be written (exit code 5).
+    #[error("{0}")]
+    Output(String),
+}
+
+impl Failure {
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Failure::Input(_) => 3,
+            Failure::Run(_) => 4,
+            Failure::Output(_) => 5,
+        }
+    }
+}
+
+/// A scenario and its completed run.
+pub struct Completed {
+    pub scenario: Scenario,
+    pub trajectory: Trajectory,
+}
+
+impl Completed {
+    pub fn summary(&self) -> Summary {
+        let m = &self.scenario.mechanism;
+        Summary::of(m, &m.system.servos, &self.trajectory, self.scenario.grid.dt)
+    }
+
+    /// `states.csv`, `energy.csv` and, with actuators, `torques.csv`.
+    pub fn files(&self) -> Result<Vec<(String, Vec<u8>)>, Failure> {
+        let m = &self.scenario.mechanism;
+        let mut tables = vec![
+            (
+                "states.csv",
+                states_table(m, &m.system.servos, &self.trajectory),
+            ),
+            ("energy.csv", energy_table(&self.trajectory)),
+        ];
+        if !m.system.actuators.is_empty() {
+            tables.push(("torques.csv", torques_table(m, &self.trajectory)));
+        }
+        render(tables)
+    }
+}
+
+fn render(tables: Vec<(&str, Table)>) -> Result<Vec<(String, Vec<u8>)>, Failure> {
+    tables
+        .into_iter()
+        .map(|(name, t)| {
+            t.to_csv()
+                .map(|b| (name.to_string(), b))
+                .map_err(|e| Failure::Output(format!("cannot render {name}: {e}")))
+        })
+        .collect()
+}
+
+fn write(dir: &Path, files: &[(String, Vec<u8>)]) -> Result<(), Failure> {
+    let refs: Vec<(&str, Vec<u8>)> = files.iter().map(|(n, b)| (n.as_str(), b.clone())).collect();
+    write_files(dir, &refs)
+        .map_err(|e| Failure::Output(format!("cannot write results to {}: {e}", dir.display())))
+}
+
+/// Loads a scenario and runs it.
+pub fn load_and_run(path: &Path, set: &[String]) -> Result<Completed, Failure> {
+    let scenario = scenario::load(path, set).map_err(|e| Failure::Input(e.to_string()))?;
+    let m = &scenario.mechanism;
+    let trajectory = simulate(&m.system, m.q0.clone(), m.v0.clone(), scenario.grid, scenario.newton)
+        .map_err(|e| {
+            let mut msg = format!("{}: {}", scenario.file, e.error);
+            if !m.system.servos.is_empty() {
+                msg.push_str(
+                    "\nthe servo path may leave the mechanism's workspace or drive it into a singular configuration (check the path's points and times)",
+                );
+            }
+            Failure::Run(msg)
+        })?;
+    Ok(Completed {
+        scenario,
+        trajectory,
+    })
+}
+
+/// The lines describing a scenario's model and its consistent start.
+pub fn model_lines(s: &Scenario) -> Vec<String> {
+    let m = &s.mechanism;
+    let mut out = vec![format!("scenario   {}", s.file)];
+    if let Some(d) = &s.spec.description {
+        out.push(format!("           {d}"));
+    }
+    out.push(format!(
+        "model      {} bodies, {} particles, {} augmented angles, {} actuators, {} servo equations; {} coordinates, {} constraints",
+        m.bodies.len(),
+        m.particles.len(),
+        m.angles.len(),
+        m.system.actuators.len(),
+        m.system.servo_count(),
+        m.system.dim(),
+        m.system.constraint_count()
+    ));
+    for (name, before, after) in &m.start_moves {
+        out.push(format!(
+            "start      {name}: {:.4}° → {:.4}° (moved {:+.4}°) to start on the path",
+            before.to_degrees(),
+            after.to_degrees(),
+            (after - before).to_degrees()
+        ));
+    }
+    out
+}
+
+/// `servodyn run`.
+pub fn run(path: &Path, out: &Path, set: &[String]) -> Result<(), Failure> {
+    let done = load_and_run(path, set)?;
+    let files = done.files()?;
+    write(out, &files)?;
+    for line in model_lines(&done.scenario)
+        .into_iter()
+        .chain(done.summary().lines())
+    {
+        println!("{line}");
+    }
+    let names: Vec<&str> = files.iter().map(|f| f.0.as_str()).collect();
+    println!("wrote      {} in {}", names.join(", "), out.display());
+    Ok(())
+}
+
+/// The `--set` overrides that give every augmented joint the viscous friction `d`.
+pub fn damping_overrides(mech: &Mechanism, d: f64) -> Vec<String> {
+    mech.angles
+        .iter()
+        .flat_map(|a| {
+            [
+                format!("joints.{}.friction.law=\"viscous\"", a.joint),
+                format!("joints.{}.friction.d={d}", a.joint),
+            ]
+        })
+        .collect()
+}
+
+/// A directory-friendly label of a damping value.
+fn damping_dir(d: f64) -> String {
+    format!("d_{d}")
+}
+
+/// Runs a scenario once per damping value.
+pub fn damping_runs(
+    path: &Path,
+    set: &[String],
+    damping: &[f64],
+) -> Result<Vec<(String, Completed)>, Failure> {
+    let base = scenario::load(path, set).map_err(|e| Failure::Input(e.to_string()))?;
+    if base.mechanism.angles.is_empty() {
+        return Err(Failure::Input(format!(
+            "{}: --damping sets the friction of augmented joint angles, and this scenario has none",
+            base.file
+        )));
+    }
+    damping
+        .iter()
+        .map(|&d| {
+            if !(d.is_finite() && d >= 0.0) {
+                return Err(Failure::Input(format!(
+                    "--damping: {d} is not a friction coefficient ≥ 0"
+                )));
+            }
+            let mut all = set.to_vec();
+            all.extend(damping_overrides(&base.mechanism, d));
+            load_and_run(path, &all).map(|c| (format!("d = {d}"), c))
+        })
+        .collect()
+}
+
+/// The side-by-side table of summaries, as text and as CSV.
+pub fn summary_table(runs: &[(String, Completed)]) -> (String, Table) {
+    let summaries: Vec<Summary> = runs.iter().map(|r| r.1.summary()).collect();
+    let mut rows: Vec<(String, Vec<f64>)> = Vec::new();
+    let first = &summaries[0];
+    for (j, a) in first.actuators.iter().enumerate() {
+        rows.push((
+            format!("{} peak [N m]", a.name),
+            summaries.iter().map(|s| s.actuators[j].peak).collect(),
+        ));
+        rows.push((
+            format!("{} RMS [N m]", a.name),
+            summaries.iter().map(|s| s.actuators[j].rms).collect(),
+        ));
+    }
+    rows.push((
+        "input work W [J]".into(),
+        summaries.iter().map(|s| s.input_work).collect(),
+    ));
+    rows.push((
+        "dissipated A_D [J]".into(),
+        summaries.iter().map(|s| s.dissipated).collect(),
+    ));
+    rows.push((
+        "final H [J]".into(),
+        summaries.iter().map(|s| s.final_hamiltonian).collect(),
+    ));
+    if first.max_servo_error.is_some() {
+        rows.push((
+            "max servo error [m]".into(),
+            summaries
+                .iter()
+                .map(|s| s.max_servo_error.unwrap_or(f64::NAN))
+                .collect(),
+        ));
+    }
+    rows.push((
+        "max |R_n| [J]".into(),
+        summaries.iter().map(|s| s.max_residual).collect(),
+    ));
+    for (k, (name, _)) in first.final_angles.iter().enumerate() {
+        rows.push((
+            format!("final {name} [deg]"),
+            summaries
+                .iter()
+                .map(|s| s.final_angles[k].1.to_degrees())
+                .collect(),
+        ));
+    }
+    let mut text = String::new();
+    let _ = write!(text, "{:<24}", "");
+    for (label, _) in runs {
+        let _ = write!(text, "{label:>16}");
+    }
+    text.push('\n');
+    for (name, values) in &rows {
+        let _ = write!(text, "{name:<24}");
+        for v in values {
+            let cell = if v.abs() != 0.0 && (v.abs() < 1e-3 || v.abs() >= 1e7) {
+                format!("{v:.3e}")
+            } else {
+                format!("{v:.3}")
+            };
+            let _ = write!(text, "{cell:>16}");
+        }
+        text.push('\n');
+    }
+    // CSV: one row per setting.
+    let mut header = vec!["setting".to_string()];
+    header.extend(rows.iter().map(|r| r.0.clone()));
+    let table = Table {
+        header,
+        rows: (0..runs.len())
+            .map(|k| {
+                std::iter::once(k as f64)
+                    .chain(rows.iter().map(|r| r.1[k]))
+                    .collect()
+            })
+            .collect(),
+    };
+    (text, table)
+}
+
+/// `servodyn compare`: one run per damping value, figures and a summary table.
+pub fn compare(path: &Path, out: &Path, set: &[String], damping: &[f64]) -> Result<(), Failure> {
+    let runs = damping_runs(path, set, damping)?;
+    let name = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let (text, table) = summary_table(&runs);
+    // Each setting's CSV files in its own directory.
+    for (&d, (_, done)) in damping.iter().zip(&runs) {
+        write(&out.join(damping_dir(d)), &done.files()?)?;
+    }
+    let mut csv = render(vec![("summary.csv", table)])?;
+    // The setting column is an index; name the settings in a second file-independent way.
+    let labels: Vec<String> = runs.iter().map(|r| r.0.clone()).collect();
+    csv[0].1 = relabel_settings(&csv[0].1, &labels);
+    write(out, &csv)?;
+    let dirs: Vec<String> = damping.iter().map(|&d| damping_dir(d)).collect();
+    draw_comparison(out, &name, &runs, &dirs)?;
+    for line in model_lines(&runs[0].1.scenario) {
+        println!("{line}");
+    }
+    print!("{text}");
+    println!(
+        "wrote      {}/summary.csv, torques.png, energy.png, strobe_*.png and one directory per setting",
+        out.display()
+    );
+    Ok(())
+}
+
+/// Replaces the numeric setting index of a summary CSV by the setting labels.
+fn relabel_settings(csv: &[u8], labels: &[String]) -> Vec<u8> {
+    let text = String::from_utf8_lossy(csv);
+    let mut out = String::new();
+    for (k, line) in text.lines().enumerate() {
+        if k == 0 {
+            out.push_str(line);
+        } else {
+            let rest = line.split_once(',').map_or("", |x| x.1);
+            out.push_str(&format!("{},{rest}", labels[k - 1]));
+        }
+        out.push('\n');
+    }
+    out.into_bytes()
+}
+
+/// torques.png, energy.png and one strobe_<setting>.png per run.
+fn draw_comparison(
+    out: &Path,
+    name: &str,
+    runs: &[(String, Completed)],
+    settings: &[String],
+) -> Result<(), Failure> {
+    let labelled: Vec<Labelled> = runs
+        .iter()
+        .map(|(label, c)| Labelled {
+            label: label.clone(),
+            mechanism: &c.scenario.mechanism,
+            trajectory: &c.trajectory,
+        })
+        .collect();
+    let fail = |e: String| Failure::Output(e);
+    if !labelled[0].mechanism.system.actuators.is_empty() {
+        torque_comparison(
+            &out.join("torques.png"),
+            &format!("{name}: actuator torques"),
+            &labelled,
+        )
+        .map_err(fail)?;
+    }
+    energy_comparison(
+        &out.join("energy.png"),
+        &format!("{name}: energy balance"),
+        &labelled,
+    )
+    .map_err(fail)?;
+    for (run, setting) in labelled.iter().zip(settings) {
+        strobe_figure(&out.join(format!("strobe_{setting}.png")), name, run, 12).map_err(fail)?;
+    }
+    Ok(())
+}
+
+/// Reads a torque table (`t` and one column per actuator) for replaying over `grid`.
+pub fn read_torques(
+    file: &Path,
+    mech: &Mechanism,
+    grid: &crate::simulate::TimeGrid,
+) -> Result<Vec<Vec<f64>>, Failure> {
+    let name = file.display().to_string();
+    let fail = |m: String| Failure::Input(format!("{name}: {m}"));
+    let text = std::fs::read_to_string(file).map_err(|e| fail(format!("cannot read: {e}")))?;
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let header: Vec<String> = reader
+        .headers()
+        .map_err(|e| fail(format!("cannot read the header: {e}")))?
+        .iter()
+        .map(String::from)
+        .collect();
+    if header.first().map(String::as_str) != Some("t") {
+        return Err(fail(format!(
+            "the first column must be `t`, found `{}`",
+            header.first().cloned().unwrap_or_default()
+        )));
+    }
+    let actuators = &mech.system.actuators;
+    let names: Vec<&str> = actuators.iter().map(|a| a.name.as_str()).collect();
+    for h in &header[1..] {
+        if !names.contains(&h.as_str()) {
+            return Err(fail(format!(
+                "column `{h}` is not an actuator of the scenario (actuators: {})",
+                names.join(", ")
+            )));
+        }
+    }
+    let columns: Vec<usize> = names
+        .iter()
+        .map(|n| {
+            header
+                .iter()
+                .position(|h| h == n)
+                .ok_or_else(|| fail(format!("no column for actuator `{n}`")))
+        })
+        .collect::<Result<_, _>>()?;
+    let mut values = vec![Vec::new(); actuators.len()];
+    for (k, record) in reader.records().enumerate() {
+        let row = k + 2;
+        let record = record.map_err(|e| fail(format!("line {row}: {e}")))?;
+        let number = |c: usize| -> Result<f64, Failure> {
+            let cell = record.get(c).unwrap_or("");
+            cell.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| {
+                    fail(format!(
+                        "line {row}, column `{}`: `{cell}` is not a finite number",
+                        header[c]
+                    ))
+                })
+        };
+        let t = number(0)?;
+        let expected = grid.time(k) + 0.5 * grid.dt;
+        if k >= grid.steps {
+            return Err(fail(format!(
+                "line {row}: more rows than the scenario's {} steps",
+                grid.steps
+            )));
+        }
+        if (t - expected).abs() > 1e-9 * (1.0 + expected.abs()) {
+            return Err(fail(format!(
+                "line {row}: t = {t} but step {k} of the scenario has its mid-point at {expected} (Δt = {}); the torques must come from a run with the same time grid",
+                grid.dt
+            )));
+        }
+        for (j, &c) in columns.iter().enumerate() {
+            values[j].push(number(c)?);
+        }
+    }
+    if values.first().is_some_and(|v| v.len() != grid.steps) {
+        return Err(fail(format!(
+            "{} rows, but the scenario has {} steps",
+            values[0].len(),
+            grid.steps
+        )));
+    }
+    Ok(values)
+}
+
+/// `servodyn replay`: the scenario's mechanism driven by a torque table, without servo
+/// constraints; reports how far the servo points stray from their paths.
+pub fn replay(path: &Path, torques: &Path, out: &Path, set: &[String]) -> Result<(), Failure> {
+    let mut scn = scenario::load(path, set).map_err(|e| Failure::Input(e.to_string()))?;
+    if scn.mechanism.system.actuators.is_empty() {
+        return Err(Failure::Input(format!(
+            "{}: the scenario has no actuators to replay",
+            scn.file
+        )));
+    }
+    let table = read_torques(torques, &scn.mechanism, &scn.grid)?;
+    let m = &mut scn.mechanism;
+    let servos: Vec<Box<dyn Servo>> = std::mem::take(&mut m.system.servos);
+    let actuators = std::mem::take(&mut m.system.actuators);
+    for (a, values) in actuators.iter().zip(table) {
+        m.system.inputs.push(Box::new(PrescribedForce {
+            name: a.name.clone(),
+            coordinate: a.coordinate,
+            law: TimeFunction::PerStep {
+                t0: scn.grid.start,
+                dt: scn.grid.dt,
+                values,
+            },
+        }));
+    }
+    let traj = simulate(&m.system, m.q0.clone(), m.v0.clone(), scn.grid, scn.newton)
+        .map_err(|e| Failure::Run(format!("{}: replay: {}", scn.file, e.error)))?;
+    let files = render(vec![
+        ("states.csv", states_table(m, &servos, &traj)),
+        ("energy.csv", energy_table(&traj)),
+    ])?;
+    write(out, &files)?;
+    let summary = Summary::of(m, &servos, &traj, scn.grid.dt);
+    for line in model_lines(&scn) {
+        println!("{line}");
+    }
+    for line in summary.lines() {
+        println!("{line}");
+    }
+    if let Some(e) = summary.max_servo_error {
+        println!(
+            "replay     with the torques of {}, the servo point strays at most {e:.3e} m from its path",
+            torques.display()
+        );
+    }
+    println!("wrote      states.csv, energy.csv in {}", out.display());
+    Ok(())
+}
+
+/// `servodyn figures`: every PNG of `figures/` from the shipped scenarios.
+pub fn figures(scenarios: &Path, out: &Path) -> Result<Vec<PathBuf>, Failure> {
+    std::fs::create_dir_all(out).map_err(|e| Failure::Output(format!("{}: {e}", out.display())))?;
+    let fail = |e: String| Failure::Output(e);
+    let mut written = Vec::new();
+    let mut file = |name: &str| {
+        let p = out.join(name);
+        written.push(p.clone());
+        p
+    };
+
+    // Oscillator: Figs. 2-4.
+    let osc = load_and_run(&scenarios.join("oscillator.toml"), &[])?;
+    let m = &osc.scenario.mechanism;
+    let k = m
+        .particles
+        .first()
+        .map(|p| p.offset)
+        .ok_or_else(|| Failure::Input("oscillator.toml has no particle".into()))?;
+    let run = Labelled {
+        label: "oscillator, Δt = 0.05 s".into(),
+        mechanism: m,
+        trajectory: &osc.trajectory,
+    };
+    coordinate_figure(
+        &file("oscillator_displacement.png"),
+        "Damped oscillator: displacement q (paper Fig. 2)",
+        "q [m]",
+        vec![Series {
+            label: "BEM, Δt = 0.05 s".into(),
+            points: osc
+                .trajectory
+                .q
+                .iter()
+                .zip(&osc.trajectory.energy)
+                .map(|(q, e)| (e.t, q[k]))
+                .collect(),
+            color: 0,
+            dashed: false,
+        }],
+    )
+    .map_err(fail)?;
+    residual_figure(
+        &file("oscillator_residual.png"),
+        "Damped oscillator: energy residual (paper Fig. 3)",
+        &run,
+    )
+    .map_err(fail)?;
+    energy_comparison(
+        &file("oscillator_energy.png"),
+        "Damped oscillator: energy components (paper Fig. 4)",
+        &[run],
+    )
+    .map_err(fail)?;
+
+    // Pendulum with and without hinge friction.
+    let pend = scenarios.join("pendulum.toml");
+    let with = load_and_run(&pend, &[])?;
+    let without = load_and_run(&pend, &["joints.hinge.friction.d=0".to_string()])?;
+    let runs = [
+        Labelled {
+            label: "hinge friction d = 0.05 N m s/rad".into(),
+            mechanism: &with.scenario.mechanism,
+            trajectory: &with.trajectory,
+        },
+        Labelled {
+            label: "no friction".into(),
+            mechanism: &without.scenario.mechanism,
+            trajectory: &without.trajectory,
+        },
+    ];
+    energy_comparison(
+        &file("pendulum_energy.png"),
+        "Physical pendulum: energy components",
+        &runs,
+    )
+    .map_err(fail)?;
+
+    // Three-bar linkage without and with friction: Figs. 7/8.
+    let runs = damping_runs(&scenarios.join("three_bar.toml"), &[], &[0.0, 3000.0])?;
+    let labelled: Vec<Labelled> = runs
+        .iter()
+        .map(|(label, c)| Labelled {
+            label: label.clone(),
+            mechanism: &c.scenario.mechanism,
+            trajectory: &c.trajectory,
+        })
+        .collect();
+    torque_comparison(
+        &file("three_bar_torques.png"),
+        "Three-bar linkage: input torques without and with joint friction (paper Figs. 7/8)",
+        &labelled,
+    )
+    .map_err(fail)?;
+    energy_comparison(
+        &file("three_bar_energy.png"),
+        "Three-bar linkage: energy balance",
+        &labelled,
+    )
+    .map_err(fail)?;
+    strobe_figure(
+        &file("three_bar_strobe_d0.png"),
+        "Three-bar linkage",
+        &labelled[0],
+        12,
+    )
+    .map_err(fail)?;
+    strobe_figure(
+        &file("three_bar_strobe_d3000.png"),
+        "Three-bar linkage",
+        &labelled[1],
+        12,
+    )
+    .map_err(fail)?;
+    Ok(written)
+}

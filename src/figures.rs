@@ -1,0 +1,166 @@
+//! The figures servodyn draws from runs: torque comparisons (paper Figs. 7/8), energy
+//! components (Figs. 3-4), displacement (Fig. 2) and stroboscopic pictures of the mechanism.
+
+use std::path::Path;
+
+use crate::mechanism::Mechanism;
+use crate::plot::{Panel, Series, Strobe, panels, strobe};
+use crate::simulate::Trajectory;
+
+/// A labelled run, one curve in a comparison.
+pub struct Labelled<'a> {
+    pub label: String,
+    pub mechanism: &'a Mechanism,
+    pub trajectory: &'a Trajectory,
+}
+
+/// One panel per actuator, one curve per run; torques at the step mid-points t_{n+1/2}.
+pub fn torque_comparison(path: &Path, title: &str, runs: &[Labelled]) -> Result<(), String> {
+    let Some(first) = runs.first() else {
+        return Ok(());
+    };
+    let actuators = &first.mechanism.system.actuators;
+    let mut list = Vec::new();
+    for (j, a) in actuators.iter().enumerate() {
+        let series = runs
+            .iter()
+            .enumerate()
+            .map(|(k, r)| Series {
+                label: r.label.clone(),
+                points: r
+                    .trajectory
+                    .torques
+                    .iter()
+                    .enumerate()
+                    .map(|(n, mu)| {
+                        let e = &r.trajectory.energy;
+                        (0.5 * (e[n].t + e[n + 1].t), mu[j])
+                    })
+                    .collect(),
+                color: k,
+                dashed: false,
+            })
+            .collect();
+        list.push(Panel {
+            title: format!("actuator {}", a.name),
+            x_label: "t [s]".into(),
+            y_label: format!("{} [N m]", a.name),
+            series,
+        });
+    }
+    panels(path, title, &list)
+}
+
+/// Energy components of one run: T, V, H, A_D, W and the balance H + A_D − W.
+pub fn energy_panel(run: &Labelled) -> Panel {
+    let e = &run.trajectory.energy;
+    let curve = |label: &str,
+                 color: usize,
+                 dashed: bool,
+                 f: &dyn Fn(&crate::simulate::EnergyRecord) -> f64| Series {
+        label: label.into(),
+        points: e.iter().map(|r| (r.t, f(r))).collect(),
+        color,
+        dashed,
+    };
+    let mut series = vec![
+        curve("kinetic T", 5, false, &|r| r.kinetic),
+        curve("potential V", 4, false, &|r| r.potential),
+        curve("H = T + V", 0, false, &|r| r.hamiltonian()),
+        curve("dissipated A_D", 1, false, &|r| r.dissipated),
+    ];
+    if e.iter().any(|r| r.input_work != 0.0) {
+        series.push(curve("input work W", 2, false, &|r| r.input_work));
+    }
+    series.push(curve("H + A_D − W", 7, true, &|r| {
+        r.hamiltonian() + r.dissipated - r.input_work
+    }));
+    Panel {
+        title: run.label.clone(),
+        x_label: "t [s]".into(),
+        y_label: "energy [J]".into(),
+        series,
+    }
+}
+
+/// One energy panel per run.
+pub fn energy_comparison(path: &Path, title: &str, runs: &[Labelled]) -> Result<(), String> {
+    let list: Vec<Panel> = runs.iter().map(energy_panel).collect();
+    panels(path, title, &list)
+}
+
+/// The residual R_n of every step.
+pub fn residual_figure(path: &Path, title: &str, run: &Labelled) -> Result<(), String> {
+    let e = &run.trajectory.energy;
+    panels(
+        path,
+        title,
+        &[Panel {
+            title: format!("{}: H_(n+1) − H_n + ΔD_n − ΔW_n", run.label),
+            x_label: "t [s]".into(),
+            y_label: "residual R [J]".into(),
+            series: vec![Series {
+                label: "R_n".into(),
+                points: e.iter().map(|r| (r.t, r.residual)).collect(),
+                color: 0,
+                dashed: false,
+            }],
+        }],
+    )
+}
+
+/// One coordinate of the run over time, with an optional reference curve.
+pub fn coordinate_figure(
+    path: &Path,
+    title: &str,
+    y_label: &str,
+    series: Vec<Series>,
+) -> Result<(), String> {
+    panels(
+        path,
+        title,
+        &[Panel {
+            title: String::new(),
+            x_label: "t [s]".into(),
+            y_label: y_label.into(),
+            series,
+        }],
+    )
+}
+
+/// The mechanism at about `frames` regular times, the final position, the servo path (if
+/// any) and the path the servo point took.
+pub fn strobe_figure(
+    path: &Path,
+    title: &str,
+    run: &Labelled,
+    frames: usize,
+) -> Result<(), String> {
+    let (mech, traj) = (run.mechanism, run.trajectory);
+    let every = (traj.len() / frames.max(1)).max(1);
+    let mut pictures: Vec<_> = traj
+        .q
+        .iter()
+        .step_by(every)
+        .map(|q| mech.frame(q))
+        .collect();
+    pictures.push(mech.frame(traj.q.last().expect("a run has a first state")));
+    let (mut target, mut followed) = (Vec::new(), Vec::new());
+    if let Some(s) = mech.system.servos.first().filter(|s| s.rows() == 2) {
+        for (q, e) in traj.q.iter().zip(&traj.energy) {
+            let t = s.target(e.t).value;
+            target.push((t[0], t[1]));
+            let y = s.output(q);
+            followed.push((y[0], y[1]));
+        }
+    }
+    strobe(
+        path,
+        &Strobe {
+            title: format!("{title} ({})", run.label),
+            frames: pictures,
+            target,
+            followed,
+        },
+    )
+}

@@ -1,0 +1,71 @@
+//! Servo (control) constraints and the actuators that realise them (paper Sec. 4.1,
+//! eqs. 28-30, 42-44).
+//!
+//! A servo constraint prescribes an output of the mechanism, Φ_C(q, t) = y(q) − s(t) = 0,
+//! enforced at t_{n+1} in each step (eq. 30). It has no reaction force of its own: it is
+//! realised by the actuators, generalised forces B^T μ on chosen coordinates (the augmented
+//! joint angles, eq. 44), whose magnitudes μ are extra unknowns of the step. There must be as
+//! many actuators as servo equations.
+
+use crate::linalg::Sink;
+use crate::path::{Path, PathSample};
+use crate::quadratic::Quadratic;
+
+/// A rheonomic constraint Φ_C(q, t) = y(q) − s(t).
+pub trait Servo: Send + Sync {
+    fn name(&self) -> &str;
+    /// Number of servo equations.
+    fn rows(&self) -> usize;
+    /// The controlled output y(q).
+    fn output(&self, q: &[f64]) -> Vec<f64>;
+    /// The prescribed s(t) with its derivatives.
+    fn target(&self, t: f64) -> PathSample;
+    /// ∂Φ_C/∂q = ∂y/∂q, rows `0..rows`.
+    fn jacobian(&self, q: &[f64], sink: &mut dyn Sink);
+    /// Φ_C(q, t).
+    fn value(&self, q: &[f64], t: f64, out: &mut [f64]) {
+        let s = self.target(t).value;
+        for (i, y) in self.output(q).into_iter().enumerate() {
+            out[i] = y - s[i];
+        }
+    }
+}
+
+/// A body point (or particle) following a path: y(q) = x_P(q), linear in q (eq. 42).
+#[derive(Debug, Clone)]
+pub struct PointServo {
+    pub name: String,
+    pub point: Vec<Quadratic>,
+    pub path: Path,
+}
+
+impl Servo for PointServo {
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn rows(&self) -> usize {
+        self.point.len()
+    }
+
+    fn output(&self, q: &[f64]) -> Vec<f64> {
+        self.point.iter().map(|x| x.value(q)).collect()
+    }
+
+    fn target(&self, t: f64) -> PathSample {
+        self.path.sample(t)
+    }
+
+    fn jacobian(&self, q: &[f64], sink: &mut dyn Sink) {
+        for (row, x) in self.point.iter().enumerate() {
+            x.add_gradient_row(q, 1.0, row, sink);
+        }
+    }
+}
+
+/// An actuator: an unknown generalised force μ on one coordinate (a column of Bᵀ).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Actuator {
+    pub name: String,
+    pub coordinate: usize,
+}

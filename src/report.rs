@@ -1,0 +1,168 @@
+//! Summary figures of a run: what the command prints and what `compare` tabulates.
+
+use crate::mechanism::Mechanism;
+use crate::model::servo::Servo;
+use crate::simulate::Trajectory;
+
+/// Peak and RMS of one actuator's torque over the run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActuatorStats {
+    pub name: String,
+    /// max |μ| [N m].
+    pub peak: f64,
+    /// sqrt(mean μ²) over the steps [N m].
+    pub rms: f64,
+}
+
+/// The summary of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Summary {
+    pub steps: usize,
+    pub start_time: f64,
+    pub end_time: f64,
+    pub dt: f64,
+    pub iterations_mean: f64,
+    pub iterations_max: usize,
+    /// max |R_n| [J].
+    pub max_residual: f64,
+    /// E = max(T + |V|) [J].
+    pub energy_scale: f64,
+    /// max |H| over the run [J].
+    pub max_abs_hamiltonian: f64,
+    pub max_constraint: f64,
+    pub initial_hamiltonian: f64,
+    pub final_hamiltonian: f64,
+    pub dissipated: f64,
+    pub input_work: f64,
+    pub actuators: Vec<ActuatorStats>,
+    /// max over steps and servos of |y(q_n) − s(t_n)|; `None` without servos.
+    pub max_servo_error: Option<f64>,
+    /// Final value of every augmented joint angle [rad].
+    pub final_angles: Vec<(String, f64)>,
+}
+
+/// Euclidean servo error |y(q_n) − s(t_n)| of every servo at every state.
+pub fn servo_errors(servos: &[Box<dyn Servo>], traj: &Trajectory) -> Vec<Vec<f64>> {
+    traj.q
+        .iter()
+        .zip(&traj.energy)
+        .map(|(q, e)| {
+            servos
+                .iter()
+                .map(|s| {
+                    let y = s.output(q);
+                    let target = s.target(e.t).value;
+                    y.iter()
+                        .zip(&target)
+                        .map(|(a, b)| (a - b) * (a - b))
+                        .sum::<f64>()
+                        .sqrt()
+                })
+                .collect()
+        })
+        .collect()
+}
+
+impl Summary {
+    /// The summary of `traj`; servo errors are measured for `servos` (the mechanism's own, or
+    /// those of a replayed scenario).
+    pub fn of(mech: &Mechanism, servos: &[Box<dyn Servo>], traj: &Trajectory, dt: f64) -> Self {
+        let steps = traj.len() - 1;
+        let iters = &traj.iterations[1..];
+        let first = &traj.energy[0];
+        let last = traj.energy.last().expect("a run has a first state");
+        let actuators = mech
+            .system
+            .actuators
+            .iter()
+            .enumerate()
+            .map(|(j, a)| {
+                let values = traj.torques.iter().map(|mu| mu[j]);
+                let peak = values.clone().fold(0.0, |m: f64, x| m.max(x.abs()));
+                let ms = values.map(|x| x * x).sum::<f64>() / traj.torques.len().max(1) as f64;
+                ActuatorStats {
+                    name: a.name.clone(),
+                    peak,
+                    rms: ms.sqrt(),
+                }
+            })
+            .collect();
+        let max_servo_error = (!servos.is_empty()).then(|| {
+            servo_errors(servos, traj)
+                .iter()
+                .flatten()
+                .fold(0.0, |m: f64, x| m.max(*x))
+        });
+        let q_last = traj.q.last().expect("a run has a first state");
+        Self {
+            steps,
+            start_time: first.t,
+            end_time: last.t,
+            dt,
+            iterations_mean: iters.iter().sum::<usize>() as f64 / steps.max(1) as f64,
+            iterations_max: iters.iter().copied().max().unwrap_or(0),
+            max_residual: traj.max_abs_residual(),
+            energy_scale: traj.energy_scale(),
+            max_abs_hamiltonian: traj
+                .energy
+                .iter()
+                .map(|e| e.hamiltonian().abs())
+                .fold(0.0, f64::max),
+            max_constraint: traj.max_constraint_violation(),
+            initial_hamiltonian: first.hamiltonian(),
+            final_hamiltonian: last.hamiltonian(),
+            dissipated: last.dissipated,
+            input_work: last.input_work,
+            actuators,
+            max_servo_error,
+            final_angles: mech
+                .angles
+                .iter()
+                .map(|a| (a.joint.clone(), q_last[a.coordinate]))
+                .collect(),
+        }
+    }
+
+    /// The lines printed after a run.
+    pub fn lines(&self) -> Vec<String> {
+        let mut out = vec![
+            format!(
+                "steps      {} × Δt = {} s, t = {} … {:.6} s",
+                self.steps, self.dt, self.start_time, self.end_time
+            ),
+            format!(
+                "newton     {:.2} iterations per step on average, {} at most",
+                self.iterations_mean, self.iterations_max
+            ),
+            format!(
+                "energy     max |R_n| = {:.3e} J ({:.3e} of E = max(T + |V|) = {:.6e} J)",
+                self.max_residual,
+                self.max_residual / self.energy_scale.max(f64::MIN_POSITIVE),
+                self.energy_scale
+            ),
+            format!("constraint max |Φ| = {:.3e}", self.max_constraint),
+        ];
+        if let Some(e) = self.max_servo_error {
+            out.push(format!("servo      max |y − s| = {e:.3e} m"));
+        }
+        for a in &self.actuators {
+            out.push(format!(
+                "torque     {:<10} peak {:>12.4} N m   RMS {:>12.4} N m",
+                a.name, a.peak, a.rms
+            ));
+        }
+        out.push(format!(
+            "final      H = {:.9e} J, A_D = {:.9e} J, W = {:.9e} J (H_0 = {:.9e} J)",
+            self.final_hamiltonian, self.dissipated, self.input_work, self.initial_hamiltonian
+        ));
+        if !self.final_angles.is_empty() {
+            let angles: Vec<String> = self
+                .final_angles
+                .iter()
+                .map(|(n, v)| format!("{n} = {v:.6} rad ({:.3}°)", v.to_degrees()))
+                .collect();
+            out.push(format!("angles     {}", angles.join(", ")));
+        }
+        out
+    }
+}
