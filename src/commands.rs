@@ -451,6 +451,35 @@ pub fn read_torques(
     Ok(values)
 }
 
+/// A replayed run: the trajectory under the prescribed torques, and the servo constraints of
+/// the scenario, kept only to measure how far their points stray.
+pub struct Replayed {
+    pub trajectory: Trajectory,
+    pub servos: Vec<Box<dyn Servo>>,
+}
+
+/// Replaces a scenario's servo constraints and actuators by prescribed torques, piecewise
+/// constant per step, and simulates.
+pub fn replay_scenario(scn: &mut Scenario, torques: Vec<Vec<f64>>) -> Result<Replayed, Failure> {
+    let m = &mut scn.mechanism;
+    let servos: Vec<Box<dyn Servo>> = std::mem::take(&mut m.system.servos);
+    let actuators = std::mem::take(&mut m.system.actuators);
+    for (a, values) in actuators.iter().zip(torques) {
+        m.system.inputs.push(Box::new(PrescribedForce {
+            name: a.name.clone(),
+            coordinate: a.coordinate,
+            law: TimeFunction::PerStep {
+                t0: scn.grid.start,
+                dt: scn.grid.dt,
+                values,
+            },
+        }));
+    }
+    let trajectory = simulate(&m.system, m.q0.clone(), m.v0.clone(), scn.grid, scn.newton)
+        .map_err(|e| Failure::Run(format!("{}: replay: {}", scn.file, e.error)))?;
+    Ok(Replayed { trajectory, servos })
+}
+
 /// `servodyn replay`: the scenario's mechanism driven by a torque table, without servo
 /// constraints; reports how far the servo points stray from their paths.
 pub fn replay(path: &Path, torques: &Path, out: &Path, set: &[String]) -> Result<(), Failure> {
@@ -462,32 +491,15 @@ pub fn replay(path: &Path, torques: &Path, out: &Path, set: &[String]) -> Result
         )));
     }
     let table = read_torques(torques, &scn.mechanism, &scn.grid)?;
-    let m = &mut scn.mechanism;
-    let servos: Vec<Box<dyn Servo>> = std::mem::take(&mut m.system.servos);
-    let actuators = std::mem::take(&mut m.system.actuators);
-    for (a, values) in actuators.iter().zip(table) {
-        m.system.inputs.push(Box::new(PrescribedForce {
-            name: a.name.clone(),
-            coordinate: a.coordinate,
-            law: TimeFunction::PerStep {
-                t0: scn.grid.start,
-                dt: scn.grid.dt,
-                values,
-            },
-        }));
-    }
-    let traj = simulate(&m.system, m.q0.clone(), m.v0.clone(), scn.grid, scn.newton)
-        .map_err(|e| Failure::Run(format!("{}: replay: {}", scn.file, e.error)))?;
+    let r = replay_scenario(&mut scn, table)?;
+    let m = &scn.mechanism;
     let files = render(vec![
-        ("states.csv", states_table(m, &servos, &traj)),
-        ("energy.csv", energy_table(&traj)),
+        ("states.csv", states_table(m, &r.servos, &r.trajectory)),
+        ("energy.csv", energy_table(&r.trajectory)),
     ])?;
     write(out, &files)?;
-    let summary = Summary::of(m, &servos, &traj, scn.grid.dt);
-    for line in model_lines(&scn) {
-        println!("{line}");
-    }
-    for line in summary.lines() {
+    let summary = Summary::of(m, &r.servos, &r.trajectory, scn.grid.dt);
+    for line in model_lines(&scn).into_iter().chain(summary.lines()) {
         println!("{line}");
     }
     if let Some(e) = summary.max_servo_error {

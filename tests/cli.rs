@@ -341,3 +341,267 @@ fn help_teaches_the_tool() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("Exit codes"), "{text}");
 }
+
+fn three_bar_text() -> String {
+    std::fs::read_to_string(manifest_path("trajectories/three_bar.toml")).unwrap()
+}
+
+fn edit3(from: &str, to: &str) -> String {
+    let t = three_bar_text();
+    assert!(t.contains(from), "fixture lacks {from}");
+    t.replacen(from, to, 1)
+}
+
+#[test]
+fn servo_run_writes_torques_named_by_actuator() {
+    let dir = scratch("servo-ok");
+    let o = run_with(&dir, &manifest_path("trajectories/three_bar.toml"), &[]);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    for key in [
+        "tau1",
+        "peak",
+        "RMS",
+        "servo",
+        "start      joint1",
+        "angles",
+    ] {
+        assert!(o.stdout.contains(key), "summary lacks {key}: {}", o.stdout);
+    }
+    let torques = std::fs::read_to_string(dir.join("out/torques.csv")).unwrap();
+    assert_eq!(torques.lines().next().unwrap(), "t,tau1,tau2");
+    assert_eq!(torques.lines().count(), 1 + 125);
+    let first_t: f64 = torques
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((first_t - 0.01).abs() < 1e-15, "t is the step mid-point");
+    let states = std::fs::read_to_string(dir.join("out/states.csv")).unwrap();
+    assert!(
+        states
+            .lines()
+            .next()
+            .unwrap()
+            .ends_with("com3.target_x,com3.target_y,com3.error")
+    );
+}
+
+#[test]
+fn servo_problems_that_cannot_run_fail_clearly() {
+    let cases = vec![
+        Bad {
+            name: "servo-count",
+            text: edit3(
+                "[[actuators]]\nname = \"tau2\" # torque on joint 2 [N m]\njoint = \"joint2\"",
+                "",
+            ),
+            args: vec![],
+            expect: vec!["actuators", "1 actuators for 2 servo equations"],
+            code: 3,
+        },
+        Bad {
+            name: "servo-unknown-joint",
+            text: edit3("joint = \"joint2\"", "joint = \"joint9\""),
+            args: vec![],
+            expect: vec!["actuators[tau2].joint", "joint9"],
+            code: 3,
+        },
+        Bad {
+            name: "servo-unknown-body",
+            text: edit3("body = \"link3\"", "body = \"link4\""),
+            args: vec![],
+            expect: vec!["servos[com3].body", "link4"],
+            code: 3,
+        },
+        Bad {
+            name: "servo-bad-times",
+            text: edit3("t1 = 0.0, t2 = 2.0", "t1 = 2.0, t2 = 1.0"),
+            args: vec![],
+            expect: vec!["servos[com3].path.t2", "after t1"],
+            code: 3,
+        },
+        Bad {
+            name: "servo-start-unreachable",
+            text: three_bar_text(),
+            args: vec!["--set", "servos.com3.path.from=[30.0, 0.0]"],
+            expect: vec!["no configuration satisfies", "out of reach"],
+            code: 3,
+        },
+        Bad {
+            name: "servo-end-unreachable",
+            text: three_bar_text(),
+            args: vec!["--set", "servos.com3.path.to=[30.0, 0.0]"],
+            expect: vec!["Newton failed at step", "t = 0.8", "workspace"],
+            code: 4,
+        },
+        Bad {
+            name: "servo-stretched",
+            text: three_bar_text(),
+            args: vec!["--set", "servos.com3.path.to=[14.0, 8.0]"],
+            expect: vec!["Newton failed at step", "singular configuration"],
+            code: 4,
+        },
+    ];
+    for case in cases {
+        let dir = scratch(case.name);
+        let file = dir.join(format!("{}.toml", case.name));
+        std::fs::write(&file, &case.text).unwrap();
+        let o = run_with(&dir, &file, &case.args);
+        assert_eq!(
+            o.code, case.code,
+            "{}: exit code, stderr: {}",
+            case.name, o.stderr
+        );
+        assert!(
+            o.stderr.contains(&file.display().to_string()),
+            "{}: {}",
+            case.name,
+            o.stderr
+        );
+        for fragment in &case.expect {
+            assert!(
+                o.stderr.contains(fragment),
+                "{}: message lacks `{fragment}`: {}",
+                case.name,
+                o.stderr
+            );
+        }
+        assert!(
+            !dir.join("out").exists(),
+            "{}: output directory was created",
+            case.name
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
+fn replay_with(dir: &Path, torques: &Path) -> Outcome {
+    let out = bin()
+        .arg("replay")
+        .arg(manifest_path("trajectories/three_bar.toml"))
+        .arg("--torques")
+        .arg(torques)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    Outcome {
+        code: out.status.code().unwrap_or(-1),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+    }
+}
+
+#[test]
+fn replay_checks_a_torque_table_and_rejects_bad_ones() {
+    let dir = scratch("replay");
+    let o = run_with(&dir, &manifest_path("trajectories/three_bar.toml"), &[]);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let good = std::fs::read_to_string(dir.join("out/torques.csv")).unwrap();
+    let replay_dir = scratch("replay-good");
+    let file = replay_dir.join("torques.csv");
+    std::fs::write(&file, &good).unwrap();
+    let o = replay_with(&replay_dir, &file);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert!(o.stdout.contains("strays at most"), "{}", o.stdout);
+
+    let lines: Vec<&str> = good.lines().collect();
+    let bad_cases: Vec<(&str, String, Vec<&str>)> = vec![
+        (
+            "not-a-number",
+            good.replacen(lines[3].split(',').nth(1).unwrap(), "abc", 1),
+            vec!["line 4", "tau1", "`abc` is not a finite number"],
+        ),
+        (
+            "wrong-grid",
+            good.replacen(lines[1].split(',').next().unwrap(), "0.011", 1),
+            vec!["line 2", "mid-point"],
+        ),
+        (
+            "unknown-column",
+            good.replacen("t,tau1,tau2", "t,tau1,tau9", 1),
+            vec!["tau9", "not an actuator"],
+        ),
+        (
+            "missing-column",
+            lines
+                .iter()
+                .map(|l| l.rsplit_once(',').unwrap().0.to_string() + "\n")
+                .collect(),
+            vec!["no column for actuator `tau2`"],
+        ),
+        (
+            "too-few-rows",
+            lines[..50].join("\n"),
+            vec!["49 rows", "125 steps"],
+        ),
+        (
+            "no-t",
+            good.replacen("t,tau1", "time,tau1", 1),
+            vec!["first column must be `t`"],
+        ),
+    ];
+    for (name, text, expect) in bad_cases {
+        let d = scratch(&format!("replay-{name}"));
+        let f = d.join("torques.csv");
+        std::fs::write(&f, text).unwrap();
+        let o = replay_with(&d, &f);
+        assert_eq!(o.code, 3, "{name}: {}", o.stderr);
+        assert!(
+            o.stderr.contains(&f.display().to_string()),
+            "{name}: {}",
+            o.stderr
+        );
+        for e in expect {
+            assert!(
+                o.stderr.contains(e),
+                "{name}: message lacks `{e}`: {}",
+                o.stderr
+            );
+        }
+        assert!(!d.join("out").exists(), "{name}: output written");
+    }
+    let d = scratch("replay-missing");
+    let o = replay_with(&d, &d.join("missing.csv"));
+    assert_eq!(o.code, 3);
+    assert!(
+        o.stderr.contains("missing.csv") && o.stderr.contains("cannot read"),
+        "{}",
+        o.stderr
+    );
+    assert!(!d.join("out").exists());
+}
+
+#[test]
+fn figures_regenerates_every_png() {
+    let dir = scratch("figures");
+    let out = bin()
+        .arg("figures")
+        .arg("--scenarios")
+        .arg(manifest_path("trajectories"))
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let shipped: Vec<String> = std::fs::read_dir(manifest_path("figures"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".png"))
+        .collect();
+    assert!(shipped.len() >= 8, "figures/ holds {shipped:?}");
+    for name in shipped {
+        let bytes =
+            std::fs::read(dir.join(&name)).unwrap_or_else(|_| panic!("{name} not regenerated"));
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{name} is not a PNG");
+        assert!(bytes.len() > 10_000, "{name} is nearly empty");
+    }
+}
