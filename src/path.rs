@@ -14,6 +14,12 @@ pub fn poly9(tau: f64) -> (f64, f64, f64) {
     if tau >= 1.0 {
         return (1.0, 0.0, 0.0);
     }
+    // p(τ) = 1 − p(1 − τ): evaluating the second half through the first keeps the approach to
+    // sf as accurate as the departure from s0 (the Horner sum cancels near τ = 1).
+    if tau > 0.5 {
+        let (p, dp, ddp) = poly9(1.0 - tau);
+        return (1.0 - p, dp, -ddp);
+    }
     let t4 = tau.powi(4);
     let p = t4 * tau * (126.0 + tau * (-420.0 + tau * (540.0 + tau * (-315.0 + tau * 70.0))));
     let u = 1.0 - tau;
