@@ -328,6 +328,17 @@ fn relabel_settings(csv: &[u8], labels: &[String]) -> Vec<u8> {
     out.into_bytes()
 }
 
+/// The runs as curves of a figure.
+fn labelled(runs: &[(String, Completed)]) -> Vec<Labelled<'_>> {
+    runs.iter()
+        .map(|(label, c)| Labelled {
+            label: label.clone(),
+            mechanism: &c.scenario.mechanism,
+            trajectory: &c.trajectory,
+        })
+        .collect()
+}
+
 /// torques.png, energy.png and one strobe_<setting>.png per run.
 fn draw_comparison(
     out: &Path,
@@ -335,14 +346,7 @@ fn draw_comparison(
     runs: &[(String, Completed)],
     settings: &[String],
 ) -> Result<(), Failure> {
-    let labelled: Vec<Labelled> = runs
-        .iter()
-        .map(|(label, c)| Labelled {
-            label: label.clone(),
-            mechanism: &c.scenario.mechanism,
-            trajectory: &c.trajectory,
-        })
-        .collect();
+    let labelled = labelled(runs);
     let fail = |e: String| Failure::Output(e);
     if !labelled[0].mechanism.system.actuators.is_empty() {
         torque_comparison(
@@ -592,14 +596,7 @@ pub fn figures(scenarios: &Path, out: &Path) -> Result<Vec<PathBuf>, Failure> {
 
     // Three-bar linkage without and with friction: Figs. 7/8.
     let runs = damping_runs(&scenarios.join("three_bar.toml"), &[], &[0.0, 3000.0])?;
-    let labelled: Vec<Labelled> = runs
-        .iter()
-        .map(|(label, c)| Labelled {
-            label: label.clone(),
-            mechanism: &c.scenario.mechanism,
-            trajectory: &c.trajectory,
-        })
-        .collect();
+    let labelled = labelled(&runs);
     torque_comparison(
         &file("three_bar_torques.png"),
         "Three-bar linkage: input torques without and with joint friction (paper Figs. 7/8)",

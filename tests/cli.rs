@@ -126,6 +126,50 @@ fn edit(from: &str, to: &str) -> String {
     t.replacen(from, to, 1)
 }
 
+/// Runs every case and checks: its exit code, a message naming the file and each expected
+/// fragment, no panic, and no output directory.
+fn check_bad_cases(cases: Vec<Bad>) {
+    for case in cases {
+        let dir = scratch(case.name);
+        let file = dir.join(format!("{}.toml", case.name));
+        std::fs::write(&file, &case.text).unwrap();
+        let o = run_with(&dir, &file, &case.args);
+        assert_eq!(
+            o.code, case.code,
+            "{}: exit code, stderr: {}",
+            case.name, o.stderr
+        );
+        // Errors in an override name the override; all others name the file.
+        let names_place =
+            o.stderr.contains(&file.display().to_string()) || o.stderr.contains("--set");
+        assert!(
+            names_place,
+            "{}: message names neither file nor override: {}",
+            case.name, o.stderr
+        );
+        for fragment in &case.expect {
+            assert!(
+                o.stderr.contains(fragment),
+                "{}: message lacks `{fragment}`: {}",
+                case.name,
+                o.stderr
+            );
+        }
+        assert!(
+            !o.stderr.contains("panicked"),
+            "{}: {}",
+            case.name,
+            o.stderr
+        );
+        assert!(
+            !dir.join("out").exists(),
+            "{}: output directory was created",
+            case.name
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
+
 #[test]
 fn bad_input_fails_clearly_and_writes_nothing() {
     let cases = vec![
@@ -278,43 +322,7 @@ fn bad_input_fails_clearly_and_writes_nothing() {
             code: 4,
         },
     ];
-    for case in cases {
-        let dir = scratch(case.name);
-        let file = dir.join(format!("{}.toml", case.name));
-        std::fs::write(&file, &case.text).unwrap();
-        let o = run_with(&dir, &file, &case.args);
-        assert_eq!(
-            o.code, case.code,
-            "{}: exit code, stderr: {}",
-            case.name, o.stderr
-        );
-        assert!(
-            o.stderr.contains(&file.display().to_string()) || case.name.starts_with("set-"),
-            "{}: message does not name the file: {}",
-            case.name,
-            o.stderr
-        );
-        for fragment in &case.expect {
-            assert!(
-                o.stderr.contains(fragment),
-                "{}: message lacks `{fragment}`: {}",
-                case.name,
-                o.stderr
-            );
-        }
-        assert!(
-            !o.stderr.contains("panicked"),
-            "{}: {}",
-            case.name,
-            o.stderr
-        );
-        assert!(
-            !dir.join("out").exists(),
-            "{}: output directory was created",
-            case.name
-        );
-        let _ = std::fs::remove_dir_all(&dir);
-    }
+    check_bad_cases(cases);
 }
 
 #[test]
@@ -446,37 +454,7 @@ fn servo_problems_that_cannot_run_fail_clearly() {
             code: 4,
         },
     ];
-    for case in cases {
-        let dir = scratch(case.name);
-        let file = dir.join(format!("{}.toml", case.name));
-        std::fs::write(&file, &case.text).unwrap();
-        let o = run_with(&dir, &file, &case.args);
-        assert_eq!(
-            o.code, case.code,
-            "{}: exit code, stderr: {}",
-            case.name, o.stderr
-        );
-        assert!(
-            o.stderr.contains(&file.display().to_string()),
-            "{}: {}",
-            case.name,
-            o.stderr
-        );
-        for fragment in &case.expect {
-            assert!(
-                o.stderr.contains(fragment),
-                "{}: message lacks `{fragment}`: {}",
-                case.name,
-                o.stderr
-            );
-        }
-        assert!(
-            !dir.join("out").exists(),
-            "{}: output directory was created",
-            case.name
-        );
-        let _ = std::fs::remove_dir_all(&dir);
-    }
+    check_bad_cases(cases);
 }
 
 fn replay_with(dir: &Path, torques: &Path) -> Outcome {
