@@ -64,6 +64,8 @@ pub struct StepSolution {
     pub lambda: Vec<f64>,
     /// Actuator magnitudes μ of the step (constant over [t_n, t_{n+1}]).
     pub mu: Vec<f64>,
+    /// Which actuators sit at a torque limit in this step.
+    pub saturated: Vec<bool>,
     pub iterations: usize,
     pub residual: f64,
 }
@@ -82,9 +84,9 @@ pub struct StepStart<'a> {
 pub struct BemStepper<'s> {
     pub system: &'s System,
     pub settings: NewtonSettings,
-    solver: Box<dyn LinearSolver + 's>,
+    pub(crate) solver: Box<dyn LinearSolver + 's>,
     residual_scale: Vec<f64>,
-    matrix: DenseMatrix,
+    pub(crate) matrix: DenseMatrix,
 }
 
 impl<'s> BemStepper<'s> {
@@ -226,8 +228,36 @@ impl<'s> BemStepper<'s> {
         momentum.chain(constraints).fold(0.0, f64::max)
     }
 
-    /// Solves one step from the guesses for q_{n+1}, λ̄ and μ.
+    /// Solves one step from the guesses for q_{n+1}, λ̄ and μ. With torque limits, the
+    /// unconstrained step is tried first and kept when its torques are within the limits;
+    /// otherwise the limited step ([`BemStepper::limited_step`]) is solved.
     pub fn step(
+        &mut self,
+        start: &StepStart,
+        q_guess: &[f64],
+        lambda_guess: &[f64],
+        mu_guess: &[f64],
+    ) -> Result<StepSolution, StepError> {
+        let limited = self.system.actuators.iter().any(|a| a.limit.is_some());
+        let free = self.newton_step(start, q_guess, lambda_guess, mu_guess);
+        if !limited {
+            return free;
+        }
+        let within = |s: &StepSolution| {
+            self.system.actuators.iter().zip(&s.mu).all(|(a, &u)| {
+                let [lo, hi] = a.bounds();
+                u >= lo && u <= hi
+            })
+        };
+        match free {
+            Ok(s) if within(&s) => Ok(s),
+            Ok(s) => self.limited_step(start, &s.q, &s.lambda, &s.mu),
+            Err(_) => self.limited_step(start, q_guess, lambda_guess, mu_guess),
+        }
+    }
+
+    /// Newton's method on the step equations from the guesses for q_{n+1}, λ̄ and μ.
+    pub fn newton_step(
         &mut self,
         start: &StepStart,
         q_guess: &[f64],
@@ -277,6 +307,7 @@ impl<'s> BemStepper<'s> {
                     v: v1,
                     lambda: x[n..n + m].to_vec(),
                     mu: x[n + m..].to_vec(),
+                    saturated: vec![false; self.system.actuators.len()],
                     iterations: iteration,
                     residual: norm,
                 });

@@ -7,8 +7,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::figures::{
-    Labelled, coordinate_figure, energy_comparison, residual_figure, strobe_figure,
-    torque_comparison,
+    Labelled, coordinate_figure, energy_comparison, residual_figure, servo_error_figure,
+    strobe_figure, torque_comparison,
 };
 use crate::mechanism::Mechanism;
 use crate::model::input::{PrescribedForce, TimeFunction};
@@ -92,6 +92,11 @@ fn write(dir: &Path, files: &[(String, Vec<u8>)]) -> Result<(), Failure> {
 /// Loads a scenario and runs it.
 pub fn load_and_run(path: &Path, set: &[String]) -> Result<Completed, Failure> {
     let scenario = scenario::load(path, set).map_err(|e| Failure::Input(e.to_string()))?;
+    run_scenario(scenario)
+}
+
+/// Runs a loaded scenario.
+pub fn run_scenario(scenario: Scenario) -> Result<Completed, Failure> {
     let m = &scenario.mechanism;
     let trajectory = simulate(&m.system, m.q0.clone(), m.v0.clone(), scenario.grid, scenario.newton)
         .map_err(|e| {
@@ -107,6 +112,93 @@ pub fn load_and_run(path: &Path, set: &[String]) -> Result<Completed, Failure> {
         scenario,
         trajectory,
     })
+}
+
+/// The `--set` overrides for `--torque-limit` arguments: `L` (±L on every actuator),
+/// `NAME=L`, or `NAME=LO:HI` (either bound may be `inf` or `-inf`).
+pub fn torque_limit_overrides(mech: &Mechanism, specs: &[String]) -> Result<Vec<String>, Failure> {
+    let names: Vec<&str> = mech
+        .system
+        .actuators
+        .iter()
+        .map(|a| a.name.as_str())
+        .collect();
+    let mut out = Vec::new();
+    for spec in specs {
+        let fail = |m: String| Failure::Input(format!("--torque-limit {spec}: {m}"));
+        if names.is_empty() {
+            return Err(fail("the scenario has no actuators".into()));
+        }
+        let (targets, value) = match spec.split_once('=') {
+            Some((name, v)) => {
+                if !names.contains(&name) {
+                    return Err(fail(format!(
+                        "no actuator named `{name}` (actuators: {})",
+                        names.join(", ")
+                    )));
+                }
+                (vec![name], v)
+            }
+            None => (names.clone(), spec.as_str()),
+        };
+        let number = |t: &str| -> Result<f64, Failure> {
+            t.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| !v.is_nan())
+                .ok_or_else(|| fail(format!("`{t}` is not a number")))
+        };
+        let toml = match value.split_once(':') {
+            Some((lo, hi)) => {
+                let (lo, hi) = (number(lo)?, number(hi)?);
+                if lo > hi {
+                    return Err(fail(format!(
+                        "the lower bound {lo} is above the upper bound {hi}"
+                    )));
+                }
+                let f = |x: f64| {
+                    if x.is_infinite() {
+                        if x > 0.0 {
+                            "inf".to_string()
+                        } else {
+                            "-inf".to_string()
+                        }
+                    } else {
+                        format!("{x:?}")
+                    }
+                };
+                format!("[{}, {}]", f(lo), f(hi))
+            }
+            None => {
+                let l = number(value)?;
+                if l.is_nan() || l <= 0.0 {
+                    return Err(fail(format!("a symmetric limit must be positive, got {l}")));
+                }
+                format!("{l:?}")
+            }
+        };
+        out.extend(
+            targets
+                .iter()
+                .map(|n| format!("actuators.{n}.limit={toml}")),
+        );
+    }
+    Ok(out)
+}
+
+/// The overrides of `--set` followed by those of `--torque-limit`.
+pub fn with_torque_limits(
+    path: &Path,
+    set: &[String],
+    limits: &[String],
+) -> Result<Vec<String>, Failure> {
+    if limits.is_empty() {
+        return Ok(set.to_vec());
+    }
+    let base = scenario::load(path, set).map_err(|e| Failure::Input(e.to_string()))?;
+    let mut all = set.to_vec();
+    all.extend(torque_limit_overrides(&base.mechanism, limits)?);
+    Ok(all)
 }
 
 /// The lines describing a scenario's model and its consistent start.
@@ -138,8 +230,8 @@ pub fn model_lines(s: &Scenario) -> Vec<String> {
 }
 
 /// `servodyn run`.
-pub fn run(path: &Path, out: &Path, set: &[String]) -> Result<(), Failure> {
-    let done = load_and_run(path, set)?;
+pub fn run(path: &Path, out: &Path, set: &[String], limits: &[String]) -> Result<(), Failure> {
+    let done = load_and_run(path, &with_torque_limits(path, set, limits)?)?;
     let files = done.files()?;
     write(out, &files)?;
     for line in model_lines(&done.scenario)
@@ -171,11 +263,13 @@ fn damping_dir(d: f64) -> String {
     format!("d_{d}")
 }
 
-/// Runs a scenario once per damping value.
+/// Runs a scenario once per damping value; with `unlimited`, the actuators' torque limits
+/// are dropped.
 pub fn damping_runs(
     path: &Path,
     set: &[String],
     damping: &[f64],
+    unlimited: bool,
 ) -> Result<Vec<(String, Completed)>, Failure> {
     let base = scenario::load(path, set).map_err(|e| Failure::Input(e.to_string()))?;
     if base.mechanism.angles.is_empty() {
@@ -194,7 +288,17 @@ pub fn damping_runs(
             }
             let mut all = set.to_vec();
             all.extend(damping_overrides(&base.mechanism, d));
-            load_and_run(path, &all).map(|c| (format!("d = {d}"), c))
+            let mut scenario =
+                scenario::load(path, &all).map_err(|e| Failure::Input(e.to_string()))?;
+            if unlimited {
+                scenario
+                    .mechanism
+                    .system
+                    .actuators
+                    .iter_mut()
+                    .for_each(|a| a.limit = None);
+            }
+            run_scenario(scenario).map(|c| (format!("d = {d}"), c))
         })
         .collect()
 }
@@ -213,6 +317,17 @@ pub fn summary_table(runs: &[(String, Completed)]) -> (String, Table) {
             format!("{} RMS [N m]", a.name),
             summaries.iter().map(|s| s.actuators[j].rms).collect(),
         ));
+    }
+    for (j, a) in first.actuators.iter().enumerate() {
+        if summaries.iter().any(|s| s.actuators[j].limit.is_some()) {
+            rows.push((
+                format!("{} saturated [s]", a.name),
+                summaries
+                    .iter()
+                    .map(|s| s.actuators[j].saturated_time)
+                    .collect(),
+            ));
+        }
     }
     rows.push((
         "input work W [J]".into(),
@@ -248,10 +363,14 @@ pub fn summary_table(runs: &[(String, Completed)]) -> (String, Table) {
                 .collect(),
         ));
     }
+    let width = runs
+        .iter()
+        .map(|r| r.0.chars().count() + 2)
+        .fold(16, usize::max);
     let mut text = String::new();
     let _ = write!(text, "{:<24}", "");
     for (label, _) in runs {
-        let _ = write!(text, "{label:>16}");
+        let _ = write!(text, "{label:>width$}");
     }
     text.push('\n');
     for (name, values) in &rows {
@@ -262,7 +381,7 @@ pub fn summary_table(runs: &[(String, Completed)]) -> (String, Table) {
             } else {
                 format!("{v:.3}")
             };
-            let _ = write!(text, "{cell:>16}");
+            let _ = write!(text, "{cell:>width$}");
         }
         text.push('\n');
     }
@@ -282,32 +401,61 @@ pub fn summary_table(runs: &[(String, Completed)]) -> (String, Table) {
     (text, table)
 }
 
-/// `servodyn compare`: one run per damping value, figures and a summary table.
-pub fn compare(path: &Path, out: &Path, set: &[String], damping: &[f64]) -> Result<(), Failure> {
-    let runs = damping_runs(path, set, damping)?;
+/// `servodyn compare`: one run per damping value, figures and a summary table; with torque
+/// limits, each setting also without them.
+pub fn compare(
+    path: &Path,
+    out: &Path,
+    set: &[String],
+    damping: &[f64],
+    limits: &[String],
+) -> Result<(), Failure> {
+    let set = with_torque_limits(path, set, limits)?;
+    let mut runs = damping_runs(path, &set, damping, false)?;
+    let mut dirs: Vec<String> = damping.iter().map(|&d| damping_dir(d)).collect();
+    let limited = runs[0]
+        .1
+        .scenario
+        .mechanism
+        .system
+        .actuators
+        .iter()
+        .any(|a| a.limit.is_some());
+    if limited {
+        for run in runs.iter_mut() {
+            run.0.push_str(", limited");
+        }
+        for (mut run, d) in damping_runs(path, &set, damping, true)?
+            .into_iter()
+            .zip(damping)
+        {
+            run.0.push_str(", no limits");
+            runs.push(run);
+            dirs.push(format!("{}_unlimited", damping_dir(*d)));
+        }
+    }
     let name = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
     let (text, table) = summary_table(&runs);
     // Each setting's CSV files in its own directory.
-    for (&d, (_, done)) in damping.iter().zip(&runs) {
-        write(&out.join(damping_dir(d)), &done.files()?)?;
+    for (dir, (_, done)) in dirs.iter().zip(&runs) {
+        write(&out.join(dir), &done.files()?)?;
     }
     let mut csv = render(vec![("summary.csv", table)])?;
-    // The setting column is an index; name the settings in a second file-independent way.
     let labels: Vec<String> = runs.iter().map(|r| r.0.clone()).collect();
     csv[0].1 = relabel_settings(&csv[0].1, &labels);
     write(out, &csv)?;
-    let dirs: Vec<String> = damping.iter().map(|&d| damping_dir(d)).collect();
     draw_comparison(out, &name, &runs, &dirs)?;
     for line in model_lines(&runs[0].1.scenario) {
         println!("{line}");
     }
     print!("{text}");
     println!(
-        "wrote      {}/summary.csv, torques.png, energy.png, strobe_*.png and one directory per setting",
-        out.display()
+        "wrote      {}/summary.csv, torques.png, energy.png, strobe_*.png{} and one directory per setting",
+        out.display(),
+        if limited { ", servo_error.png" } else { "" }
     );
     Ok(())
 }
@@ -329,7 +477,7 @@ fn relabel_settings(csv: &[u8], labels: &[String]) -> Vec<u8> {
 }
 
 /// The runs as curves of a figure.
-fn labelled(runs: &[(String, Completed)]) -> Vec<Labelled<'_>> {
+fn as_labelled(runs: &[(String, Completed)]) -> Vec<Labelled<'_>> {
     runs.iter()
         .map(|(label, c)| Labelled {
             label: label.clone(),
@@ -346,7 +494,7 @@ fn draw_comparison(
     runs: &[(String, Completed)],
     settings: &[String],
 ) -> Result<(), Failure> {
-    let labelled = labelled(runs);
+    let labelled = as_labelled(runs);
     let fail = |e: String| Failure::Output(e);
     if !labelled[0].mechanism.system.actuators.is_empty() {
         torque_comparison(
@@ -364,6 +512,20 @@ fn draw_comparison(
     .map_err(fail)?;
     for (run, setting) in labelled.iter().zip(settings) {
         strobe_figure(&out.join(format!("strobe_{setting}.png")), name, run, 12).map_err(fail)?;
+    }
+    let limited = labelled[0]
+        .mechanism
+        .system
+        .actuators
+        .iter()
+        .any(|a| a.limit.is_some());
+    if limited && !labelled[0].mechanism.system.servos.is_empty() {
+        servo_error_figure(
+            &out.join("servo_error.png"),
+            &format!("{name}: servo error"),
+            &labelled,
+        )
+        .map_err(fail)?;
     }
     Ok(())
 }
@@ -394,7 +556,7 @@ pub fn read_torques(
     }
     let actuators = &mech.system.actuators;
     let names: Vec<&str> = actuators.iter().map(|a| a.name.as_str()).collect();
-    for h in &header[1..] {
+    for h in header[1..].iter().filter(|h| !h.ends_with(".saturated")) {
         if !names.contains(&h.as_str()) {
             return Err(fail(format!(
                 "column `{h}` is not an actuator of the scenario (actuators: {})",
@@ -595,8 +757,13 @@ pub fn figures(scenarios: &Path, out: &Path) -> Result<Vec<PathBuf>, Failure> {
     .map_err(fail)?;
 
     // Three-bar linkage without and with friction: Figs. 7/8.
-    let runs = damping_runs(&scenarios.join("three_bar.toml"), &[], &[0.0, 3000.0])?;
-    let labelled = labelled(&runs);
+    let runs = damping_runs(
+        &scenarios.join("three_bar.toml"),
+        &[],
+        &[0.0, 3000.0],
+        false,
+    )?;
+    let labelled = as_labelled(&runs);
     torque_comparison(
         &file("three_bar_torques.png"),
         "Three-bar linkage: input torques without and with joint friction (paper Figs. 7/8)",
@@ -621,6 +788,27 @@ pub fn figures(scenarios: &Path, out: &Path) -> Result<Vec<PathBuf>, Failure> {
         "Three-bar linkage",
         &labelled[1],
         12,
+    )
+    .map_err(fail)?;
+
+    // Torque limits that bite: limited against unlimited.
+    let limited_file = scenarios.join("three_bar_limited.toml");
+    let mut runs = damping_runs(&limited_file, &[], &[3000.0], false)?;
+    runs[0].0.push_str(", limited");
+    let mut free = damping_runs(&limited_file, &[], &[3000.0], true)?;
+    free[0].0.push_str(", no limits");
+    runs.extend(free);
+    let labelled = as_labelled(&runs);
+    torque_comparison(
+        &file("three_bar_limited_torques.png"),
+        "Three-bar linkage with torque limits |τ1| ≤ 8000, |τ2| ≤ 5000 N m",
+        &labelled,
+    )
+    .map_err(fail)?;
+    servo_error_figure(
+        &file("three_bar_limited_servo_error.png"),
+        "Three-bar linkage with torque limits: servo error",
+        &labelled,
     )
     .map_err(fail)?;
     Ok(written)

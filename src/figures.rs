@@ -5,6 +5,7 @@ use std::path::Path;
 
 use crate::mechanism::Mechanism;
 use crate::plot::{Panel, Series, Strobe, panels, strobe};
+use crate::report::servo_errors;
 use crate::simulate::Trajectory;
 
 /// A labelled run, one curve in a comparison.
@@ -163,4 +164,43 @@ pub fn strobe_figure(
             followed,
         },
     )
+}
+
+/// The servo error |y − s| of every run over time, one panel per servo.
+pub fn servo_error_figure(path: &Path, title: &str, runs: &[Labelled]) -> Result<(), String> {
+    let Some(first) = runs.first() else {
+        return Ok(());
+    };
+    let list: Vec<Panel> = first
+        .mechanism
+        .system
+        .servos
+        .iter()
+        .enumerate()
+        .map(|(j, servo)| Panel {
+            title: format!("servo {}", servo.name()),
+            x_label: "t [s]".into(),
+            y_label: "|y − s| [m]".into(),
+            series: runs
+                .iter()
+                .enumerate()
+                .map(|(k, r)| {
+                    let errors = servo_errors(&r.mechanism.system.servos, r.trajectory);
+                    Series {
+                        label: r.label.clone(),
+                        points: r
+                            .trajectory
+                            .energy
+                            .iter()
+                            .zip(&errors)
+                            .map(|(e, err)| (e.t, err[j]))
+                            .collect(),
+                        color: k,
+                        dashed: false,
+                    }
+                })
+                .collect(),
+        })
+        .collect();
+    panels(path, title, &list)
 }

@@ -7,8 +7,10 @@
 //! mechanism from a TOML file; [`output`] writes the results.
 
 pub mod bem;
+pub mod boxqp;
 pub mod commands;
 pub mod figures;
+pub mod limited;
 pub mod linalg;
 pub mod mechanism;
 pub mod model;

@@ -74,6 +74,16 @@ impl Sink for Offset<'_> {
 pub trait LinearSolver {
     /// Factorises `a` and solves `a x = b`; `None` when the matrix is numerically singular.
     fn solve(&mut self, a: &DenseMatrix, b: &[f64]) -> Option<Vec<f64>>;
+
+    /// Factorises `a` once and solves for every column of `b`.
+    fn solve_columns(&mut self, a: &DenseMatrix, b: &DenseMatrix) -> Option<DenseMatrix> {
+        let mut out = DenseMatrix::zeros(b.rows, b.cols);
+        for c in 0..b.cols {
+            let x = self.solve(a, &b.data[c * b.rows..(c + 1) * b.rows])?;
+            out.data[c * b.rows..(c + 1) * b.rows].copy_from_slice(&x);
+        }
+        Some(out)
+    }
 }
 
 /// faer's dense LU with partial pivoting.
@@ -82,13 +92,29 @@ pub struct FaerDenseLu;
 
 impl LinearSolver for FaerDenseLu {
     fn solve(&mut self, a: &DenseMatrix, b: &[f64]) -> Option<Vec<f64>> {
+        let rhs = DenseMatrix {
+            rows: b.len(),
+            cols: 1,
+            data: b.to_vec(),
+        };
+        self.solve_columns(a, &rhs).map(|x| x.data)
+    }
+
+    fn solve_columns(&mut self, a: &DenseMatrix, b: &DenseMatrix) -> Option<DenseMatrix> {
         let n = a.rows;
         let m = Mat::<f64>::from_fn(n, n, |i, j| a.get(i, j));
-        let rhs = Mat::<f64>::from_fn(n, 1, |i, _| b[i]);
+        let rhs = Mat::<f64>::from_fn(n, b.cols, |i, j| b.get(i, j));
         let lu = m.partial_piv_lu();
         let x = lu.solve(&rhs);
-        let out: Vec<f64> = (0..n).map(|i| x[(i, 0)]).collect();
+        let out = DenseMatrix {
+            rows: n,
+            cols: b.cols,
+            data: (0..b.cols)
+                .flat_map(|j| (0..n).map(move |i| (i, j)))
+                .map(|(i, j)| x[(i, j)])
+                .collect(),
+        };
         // Partial pivoting does not report singularity; a zero pivot shows up as inf/NaN.
-        out.iter().all(|v| v.is_finite()).then_some(out)
+        out.data.iter().all(|v| v.is_finite()).then_some(out)
     }
 }

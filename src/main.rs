@@ -50,7 +50,11 @@ error NAME.error = |y - s| [m];\n\
 [N m]; the torque of a step is constant over the step.\n\n\
 Prints a summary: Newton iterations, energy residual, constraint and servo errors, peak and RMS \
 torque per actuator, input work, dissipated energy, final joint angles. Files are written only \
-when the run succeeds, each through a temporary file that is renamed into place.")]
+when the run succeeds, each through a temporary file that is renamed into place.\n\n\
+Torque limits (scenario key `limit` of an actuator, or --torque-limit): each step keeps the \
+mechanism's equations exact and the torques within their limits, and follows the servo path as \
+closely as the limits allow (least squares, weighted by the servo's `weight`). torques.csv then \
+gains NAME.saturated columns (1 at a limit) and the summary the time spent at a limit.")]
     Run {
         /// The scenario file (TOML).
         scenario: PathBuf,
@@ -61,6 +65,15 @@ when the run succeeds, each through a temporary file that is renamed into place.
         /// e.g. `--set joints.joint3.friction.d=0` or `--set time.dt=0.01`. Repeatable.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Torque limits: `L` (±L N m on every actuator), `NAME=L`, or `NAME=LO:HI`
+        /// (`inf` allowed). Where a limit bites, the servo path is followed as closely as the
+        /// limits allow. Repeatable.
+        #[arg(
+            long = "torque-limit",
+            value_name = "[NAME=]L|LO:HI",
+            allow_hyphen_values = true
+        )]
+        torque_limit: Vec<String>,
     },
     /// Run a scenario once per joint-friction value and compare torques, energy and motion.
     #[command(
@@ -83,6 +96,14 @@ Prints the summary figures side by side."
         /// Override a scenario key for every setting (see `run --help`). Repeatable.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Torque limits as for `run`; each setting then also runs without limits, and the
+        /// figures overlay both (plus servo_error.png). Repeatable.
+        #[arg(
+            long = "torque-limit",
+            value_name = "[NAME=]L|LO:HI",
+            allow_hyphen_values = true
+        )]
+        torque_limit: Vec<String>,
     },
     /// Drive the mechanism with a torque table and see how far it strays from the servo path.
     #[command(
@@ -119,13 +140,19 @@ reports the largest deviation of each servo point from its path."
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run { scenario, out, set } => commands::run(&scenario, &out, &set),
+        Command::Run {
+            scenario,
+            out,
+            set,
+            torque_limit,
+        } => commands::run(&scenario, &out, &set, &torque_limit),
         Command::Compare {
             scenario,
             damping,
             out,
             set,
-        } => commands::compare(&scenario, &out, &set, &damping),
+            torque_limit,
+        } => commands::compare(&scenario, &out, &set, &damping, &torque_limit),
         Command::Replay {
             scenario,
             torques,

@@ -70,17 +70,27 @@ pub fn states_table(mech: &Mechanism, servos: &[Box<dyn Servo>], traj: &Trajecto
     Table { header, rows }
 }
 
-/// `torques.csv`: t = t_{n+1/2} and one column per actuator, the torque of step n.
+/// `torques.csv`: t = t_{n+1/2} and one column per actuator, the torque of step n; with
+/// torque limits also `NAME.saturated` (1 where the actuator sits at a limit, else 0).
 pub fn torques_table(mech: &Mechanism, traj: &Trajectory) -> Table {
+    let actuators = &mech.system.actuators;
+    let limited = actuators.iter().any(|a| a.limit.is_some());
     let mut header = vec!["t".to_string()];
-    header.extend(mech.system.actuators.iter().map(|a| a.name.clone()));
+    header.extend(actuators.iter().map(|a| a.name.clone()));
+    if limited {
+        header.extend(actuators.iter().map(|a| format!("{}.saturated", a.name)));
+    }
     let rows = traj
         .torques
         .iter()
+        .zip(&traj.saturated)
         .enumerate()
-        .map(|(n, mu)| {
+        .map(|(n, (mu, sat))| {
             let mut row = vec![0.5 * (traj.energy[n].t + traj.energy[n + 1].t)];
             row.extend_from_slice(mu);
+            if limited {
+                row.extend(sat.iter().map(|&s| if s { 1.0 } else { 0.0 }));
+            }
             row
         })
         .collect();

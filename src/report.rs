@@ -12,6 +12,10 @@ pub struct ActuatorStats {
     pub peak: f64,
     /// sqrt(mean μ²) over the steps [N m].
     pub rms: f64,
+    /// The limits [lo, hi], if any.
+    pub limit: Option<[f64; 2]>,
+    /// Time spent at a limit [s].
+    pub saturated_time: f64,
 }
 
 /// The summary of a run.
@@ -80,10 +84,13 @@ impl Summary {
                 let values = traj.torques.iter().map(|mu| mu[j]);
                 let peak = values.clone().fold(0.0, |m: f64, x| m.max(x.abs()));
                 let ms = values.map(|x| x * x).sum::<f64>() / traj.torques.len().max(1) as f64;
+                let saturated_steps = traj.saturated.iter().filter(|s| s[j]).count();
                 ActuatorStats {
                     name: a.name.clone(),
                     peak,
                     rms: ms.sqrt(),
+                    limit: a.limit,
+                    saturated_time: saturated_steps as f64 * dt,
                 }
             })
             .collect();
@@ -146,10 +153,17 @@ impl Summary {
             out.push(format!("servo      max |y − s| = {e:.3e} m"));
         }
         for a in &self.actuators {
-            out.push(format!(
+            let mut line = format!(
                 "torque     {:<10} peak {:>12.4} N m   RMS {:>12.4} N m",
                 a.name, a.peak, a.rms
-            ));
+            );
+            if let Some([lo, hi]) = a.limit {
+                line.push_str(&format!(
+                    "   limits [{lo}, {hi}] N m, saturated for {:.4} s",
+                    a.saturated_time
+                ));
+            }
+            out.push(line);
         }
         out.push(format!(
             "final      H = {:.9e} J, A_D = {:.9e} J, W = {:.9e} J (H_0 = {:.9e} J)",

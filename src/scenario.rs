@@ -184,6 +184,8 @@ pub struct ServoSpec {
     pub point: Option<[f64; 2]>,
     pub particle: Option<String>,
     pub path: PathSpec,
+    /// Weight of the servo equations in the torque-limited step (default 1).
+    pub weight: Option<f64>,
 }
 
 /// A rest-to-rest path `from` → `to` on [t1, t2], or a chain of such segments through
@@ -211,6 +213,16 @@ pub struct WaypointSpec {
 pub struct ActuatorSpec {
     pub name: String,
     pub joint: String,
+    /// Torque bounds: `limit = 500.0` for ±500 N m, or `limit = [lo, hi]`.
+    pub limit: Option<LimitSpec>,
+}
+
+/// A symmetric limit ±L or a range [lo, hi].
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum LimitSpec {
+    Symmetric(f64),
+    Range([f64; 2]),
 }
 
 /// Settings of the consistent-start solve of servo problems.
@@ -1013,9 +1025,38 @@ pub fn build(
         {
             return Err(check.err(&key, format!("joint `{}` has two actuators", a.joint)));
         }
+        let limit_key = format!("actuators[{}].limit", a.name);
+        let limit = match a.limit {
+            None => None,
+            Some(LimitSpec::Symmetric(l)) => {
+                if l.is_nan() || l <= 0.0 {
+                    return Err(check.err(
+                        &limit_key,
+                        format!("a symmetric limit must be a positive number, got {l}"),
+                    ));
+                }
+                Some([-l, l])
+            }
+            Some(LimitSpec::Range([lo, hi])) => {
+                if lo.is_nan() || hi.is_nan() {
+                    return Err(check.err(
+                        &limit_key,
+                        "the bounds must be numbers (±inf is allowed), got NaN",
+                    ));
+                }
+                if lo > hi {
+                    return Err(check.err(
+                        &limit_key,
+                        format!("the lower bound {lo} is above the upper bound {hi}"),
+                    ));
+                }
+                Some([lo, hi])
+            }
+        };
         sys.actuators.push(Actuator {
             name: a.name.clone(),
             coordinate: angle.coordinate,
+            limit,
         });
     }
     for sv in &spec.servos {
@@ -1061,10 +1102,12 @@ pub fn build(
                 ),
             ));
         }
+        let weight = check.positive(&key("weight"), sv.weight.unwrap_or(1.0))?;
         sys.servos.push(Box::new(PointServo {
             name: sv.name.clone(),
             point,
             path,
+            weight,
         }));
     }
     if sys.servo_count() != sys.actuators.len() {

@@ -61,6 +61,8 @@ pub struct Trajectory {
     /// Actuator magnitudes μ of step n (over [t_n, t_{n+1}], belonging to t_{n+1/2});
     /// one entry fewer than the states.
     pub torques: Vec<Vec<f64>>,
+    /// Which actuators sit at a torque limit in step n; like `torques`.
+    pub saturated: Vec<Vec<bool>>,
     /// Newton iterations of the step ending at t_n (0 at the start).
     pub iterations: Vec<usize>,
     /// max |Φ(q_n)|.
@@ -174,6 +176,7 @@ pub fn simulate(
             &traj.energy[n],
         );
         traj.torques.push(solution.mu);
+        traj.saturated.push(solution.saturated);
         traj.energy.push(record);
         traj.constraint_violation
             .push(max_abs(&system.constraint_values(&solution.q)));

@@ -139,9 +139,10 @@ fn check_bad_cases(cases: Vec<Bad>) {
             "{}: exit code, stderr: {}",
             case.name, o.stderr
         );
-        // Errors in an override name the override; all others name the file.
-        let names_place =
-            o.stderr.contains(&file.display().to_string()) || o.stderr.contains("--set");
+        // Errors in a command-line argument name the argument; all others name the file.
+        let names_place = o.stderr.contains(&file.display().to_string())
+            || o.stderr.contains("--set")
+            || o.stderr.contains("--torque-limit");
         assert!(
             names_place,
             "{}: message names neither file nor override: {}",
@@ -582,4 +583,95 @@ fn figures_regenerates_every_png() {
         assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{name} is not a PNG");
         assert!(bytes.len() > 10_000, "{name} is nearly empty");
     }
+}
+
+#[test]
+fn bad_torque_limits_fail_clearly() {
+    let limited =
+        std::fs::read_to_string(manifest_path("trajectories/three_bar_limited.toml")).unwrap();
+    let edit_l = |from: &str, to: &str| {
+        assert!(limited.contains(from));
+        limited.replacen(from, to, 1)
+    };
+    let cases = vec![
+        Bad {
+            name: "limit-reversed",
+            text: edit_l("limit = [-5000.0, 5000.0]", "limit = [5000.0, -5000.0]"),
+            args: vec![],
+            expect: vec!["actuators[tau2].limit", "above the upper bound"],
+            code: 3,
+        },
+        Bad {
+            name: "limit-nan",
+            text: edit_l("limit = [-5000.0, 5000.0]", "limit = [nan, 5000.0]"),
+            args: vec![],
+            expect: vec!["actuators[tau2].limit", "NaN"],
+            code: 3,
+        },
+        Bad {
+            name: "limit-negative",
+            text: edit_l("limit = 8000.0", "limit = -8000.0"),
+            args: vec![],
+            expect: vec!["actuators[tau1].limit", "positive"],
+            code: 3,
+        },
+        Bad {
+            name: "limit-string",
+            text: edit_l("limit = 8000.0", "limit = \"big\""),
+            args: vec![],
+            expect: vec!["limit = \"big\""],
+            code: 3,
+        },
+        Bad {
+            name: "limit-arg-reversed",
+            text: three_bar_text(),
+            args: vec!["--torque-limit", "tau2=10:-10"],
+            expect: vec!["--torque-limit tau2=10:-10", "above the upper bound"],
+            code: 3,
+        },
+        Bad {
+            name: "limit-arg-unknown",
+            text: three_bar_text(),
+            args: vec!["--torque-limit", "tau7=10"],
+            expect: vec!["no actuator named `tau7`", "tau1, tau2"],
+            code: 3,
+        },
+        Bad {
+            name: "limit-arg-nan",
+            text: three_bar_text(),
+            args: vec!["--torque-limit", "NaN"],
+            expect: vec!["`NaN` is not a number"],
+            code: 3,
+        },
+        Bad {
+            name: "limit-arg-zero",
+            text: three_bar_text(),
+            args: vec!["--torque-limit", "0"],
+            expect: vec!["must be positive"],
+            code: 3,
+        },
+    ];
+    check_bad_cases(cases);
+}
+
+#[test]
+fn torque_limits_from_the_command_line_bite() {
+    let dir = scratch("limit-arg");
+    let o = run_with(
+        &dir,
+        &manifest_path("trajectories/three_bar.toml"),
+        &["--torque-limit", "tau2=-inf:5000"],
+    );
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert!(
+        o.stdout
+            .contains("limits [-inf, 5000] N m, saturated for 0.7"),
+        "{}",
+        o.stdout
+    );
+    let torques = std::fs::read_to_string(dir.join("out/torques.csv")).unwrap();
+    assert_eq!(
+        torques.lines().next().unwrap(),
+        "t,tau1,tau2,tau1.saturated,tau2.saturated"
+    );
 }

@@ -22,6 +22,11 @@ pub trait Servo: Send + Sync {
     fn target(&self, t: f64) -> PathSample;
     /// ∂Φ_C/∂q = ∂y/∂q, rows `0..rows`.
     fn jacobian(&self, q: &[f64], sink: &mut dyn Sink);
+    /// Weight w of this servo's equations in the torque-limited step, which minimises
+    /// Σ w² |Φ_C|² when the actuators cannot meet the path (1 by default).
+    fn weight(&self) -> f64 {
+        1.0
+    }
     /// Φ_C(q, t).
     fn value(&self, q: &[f64], t: f64, out: &mut [f64]) {
         let s = self.target(t).value;
@@ -37,6 +42,7 @@ pub struct PointServo {
     pub name: String,
     pub point: Vec<Quadratic>,
     pub path: Path,
+    pub weight: f64,
 }
 
 impl Servo for PointServo {
@@ -56,6 +62,10 @@ impl Servo for PointServo {
         self.path.sample(t)
     }
 
+    fn weight(&self) -> f64 {
+        self.weight
+    }
+
     fn jacobian(&self, q: &[f64], sink: &mut dyn Sink) {
         for (row, x) in self.point.iter().enumerate() {
             x.add_gradient_row(q, 1.0, row, sink);
@@ -63,9 +73,18 @@ impl Servo for PointServo {
     }
 }
 
-/// An actuator: an unknown generalised force μ on one coordinate (a column of Bᵀ).
+/// An actuator: an unknown generalised force μ on one coordinate (a column of Bᵀ), with
+/// optional bounds lo ≤ μ ≤ hi.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Actuator {
     pub name: String,
     pub coordinate: usize,
+    pub limit: Option<[f64; 2]>,
+}
+
+impl Actuator {
+    /// The bounds, infinite when there is no limit.
+    pub fn bounds(&self) -> [f64; 2] {
+        self.limit.unwrap_or([f64::NEG_INFINITY, f64::INFINITY])
+    }
 }
