@@ -322,10 +322,21 @@ impl<'s> BemStepper<'s> {
             let Some(dx) = dx else {
                 return Err(fail(iteration, norm, "singular Newton matrix"));
             };
-            x.iter_mut().zip(&dx).for_each(|(xi, d)| *xi -= d);
+            // Full Newton step, halved while it does not reduce the residual (steep friction
+            // laws make plain Newton overshoot); near round-off the full step is taken.
+            let mut step = 1.0;
+            let trial = loop {
+                let trial: Vec<f64> = x.iter().zip(&dx).map(|(xi, d)| xi - step * d).collect();
+                let rt = self.residual(start, &trial);
+                let nt = self.scaled_norm(start, &rt);
+                let settled = norm <= self.settings.stagnation_tolerance * level;
+                if nt < norm || settled || step < 1e-4 {
+                    break (trial, rt, nt);
+                }
+                step *= 0.5;
+            };
             previous = norm;
-            r = self.residual(start, &x);
-            norm = self.scaled_norm(start, &r);
+            (x, r, norm) = trial;
         }
         Err(fail(self.settings.max_iterations, norm, "no convergence"))
     }

@@ -255,10 +255,14 @@ fn bad_input_fails_clearly_and_writes_nothing() {
             name: "unknown-law",
             text: edit(
                 "friction = { d = 0.05 }",
-                "friction = { law = \"coulomb\", d = 0.05 }",
+                "friction = { law = \"magic\", d = 0.05 }",
             ),
             args: vec![],
-            expect: vec!["joints[hinge].friction.law", "coulomb"],
+            expect: vec![
+                "joints[hinge].friction.law",
+                "magic",
+                "known: viscous, coulomb, stribeck",
+            ],
             code: 3,
         },
         Bad {

@@ -13,6 +13,7 @@
 pub mod angle;
 pub mod body;
 pub mod damper;
+pub mod friction;
 pub mod gravity;
 pub mod holonomic;
 pub mod input;
