@@ -258,9 +258,200 @@ pub fn damping_overrides(mech: &Mechanism, d: f64) -> Vec<String> {
         .collect()
 }
 
-/// A directory-friendly label of a damping value.
-fn damping_dir(d: f64) -> String {
-    format!("d_{d}")
+/// One setting of a comparison: a label, a directory name and its `--set` overrides.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Setting {
+    pub label: String,
+    pub dir: String,
+    pub overrides: Vec<String>,
+    /// Run with the actuators' torque limits dropped.
+    pub unlimited: bool,
+}
+
+/// A directory name from a label: letters, digits, `.`, `-` kept, runs of others as `_`.
+fn dir_name(label: &str) -> String {
+    let mut out = String::new();
+    for c in label.chars() {
+        if c.is_ascii_alphanumeric() || c == '.' || c == '-' {
+            out.push(c);
+        } else if !out.ends_with('_') {
+            out.push('_');
+        }
+    }
+    out.trim_matches('_').to_string()
+}
+
+/// Splits `V1,V2,…` at the commas outside brackets, braces and quotes.
+fn split_values(list: &str) -> Vec<String> {
+    let (mut out, mut cur, mut depth, mut quoted) = (Vec::new(), String::new(), 0i32, false);
+    for c in list.chars() {
+        match c {
+            '"' => quoted = !quoted,
+            '[' | '{' if !quoted => depth += 1,
+            ']' | '}' if !quoted => depth -= 1,
+            ',' if depth == 0 && !quoted => {
+                out.push(cur.trim().to_string());
+                cur.clear();
+                continue;
+            }
+            _ => {}
+        }
+        cur.push(c);
+    }
+    out.push(cur.trim().to_string());
+    out.into_iter().filter(|v| !v.is_empty()).collect()
+}
+
+/// The settings of a comparison: every combination of the damping values (viscous friction
+/// on every augmented joint) and the sweeps `KEY=V1,V2,…`; without either, the scenario's
+/// `[compare]` section.
+pub fn comparison_settings(
+    path: &Path,
+    set: &[String],
+    damping: &[f64],
+    sweeps: &[String],
+) -> Result<Vec<Setting>, Failure> {
+    let base = scenario::load(path, set).map_err(|e| Failure::Input(e.to_string()))?;
+    let (mut damping, mut sweeps) = (damping.to_vec(), sweeps.to_vec());
+    if damping.is_empty()
+        && sweeps.is_empty()
+        && let Some(c) = &base.spec.compare
+    {
+        damping = c.damping.clone().unwrap_or_default();
+        sweeps = c
+            .sweep
+            .iter()
+            .map(|sw| {
+                let values: Vec<String> = sw.values.iter().map(|v| v.to_string()).collect();
+                format!("{}={}", sw.key, values.join(","))
+            })
+            .collect();
+    }
+    if damping.is_empty() && sweeps.is_empty() {
+        return Err(Failure::Input(format!(
+            "{}: nothing to compare: give --damping D,D,… or --sweep KEY=V1,V2,… (or a [compare] section in the scenario)",
+            base.file
+        )));
+    }
+    // Each dimension: (label, overrides) per value.
+    let mut dims: Vec<Vec<(String, Vec<String>)>> = Vec::new();
+    if !damping.is_empty() {
+        if base.mechanism.angles.is_empty() {
+            return Err(Failure::Input(format!(
+                "{}: --damping sets the friction of augmented joint angles, and this scenario has none",
+                base.file
+            )));
+        }
+        let mut dim = Vec::new();
+        for &d in &damping {
+            if !(d.is_finite() && d >= 0.0) {
+                return Err(Failure::Input(format!(
+                    "--damping: {d} is not a friction coefficient ≥ 0"
+                )));
+            }
+            dim.push((format!("d = {d}"), damping_overrides(&base.mechanism, d)));
+        }
+        dims.push(dim);
+    }
+    for sweep in &sweeps {
+        let fail = |m: String| Failure::Input(format!("--sweep {sweep}: {m}"));
+        let (key, list) = sweep.split_once('=').ok_or_else(|| {
+            fail("expected KEY=V1,V2,…, e.g. joint3.friction.d=0,500,1000".into())
+        })?;
+        let values = split_values(list);
+        if values.is_empty() {
+            return Err(fail("no values".into()));
+        }
+        let key = key.trim();
+        let dim: Vec<(String, Vec<String>)> = values
+            .iter()
+            .map(|v| (format!("{key} = {v}"), vec![format!("{key}={v}")]))
+            .collect();
+        // Every value must give a valid scenario: unknown keys and bad values fail here.
+        for (_, overrides) in &dim {
+            let mut all = set.to_vec();
+            all.extend(overrides.iter().cloned());
+            scenario::load(path, &all).map_err(|e| fail(e.to_string()))?;
+        }
+        dims.push(dim);
+    }
+    let mut combos: Vec<(Vec<String>, Vec<String>)> = vec![(Vec::new(), Vec::new())];
+    for dim in &dims {
+        combos = combos
+            .iter()
+            .flat_map(|(labels, overrides)| {
+                dim.iter().map(move |(l, o)| {
+                    let mut labels = labels.clone();
+                    labels.push(l.clone());
+                    let mut overrides = overrides.clone();
+                    overrides.extend(o.iter().cloned());
+                    (labels, overrides)
+                })
+            })
+            .collect();
+    }
+    let mut out: Vec<Setting> = Vec::new();
+    for (labels, overrides) in combos {
+        let label = labels.join(", ");
+        let mut dir = dir_name(&label);
+        if out.iter().any(|s| s.dir == dir) {
+            dir = format!("{dir}_{}", out.len());
+        }
+        out.push(Setting {
+            label,
+            dir,
+            overrides,
+            unlimited: false,
+        });
+    }
+    Ok(out)
+}
+
+/// Runs the settings in parallel on the current rayon pool, with a progress bar on long
+/// comparisons; the results keep the order of the settings.
+pub fn run_settings(
+    path: &Path,
+    set: &[String],
+    settings: &[Setting],
+) -> Result<Vec<(String, Completed)>, Failure> {
+    use rayon::prelude::*;
+    let bar = if settings.len() >= 4 {
+        indicatif::ProgressBar::new(settings.len() as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} settings, {elapsed} ({msg})")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let results: Vec<Result<(String, Completed), Failure>> = {
+        settings
+            .par_iter()
+            .map(|s| {
+                let mut all = set.to_vec();
+                all.extend(s.overrides.iter().cloned());
+                let mut scenario = scenario::load(path, &all)
+                    .map_err(|e| Failure::Input(format!("setting `{}`: {e}", s.label)))?;
+                if s.unlimited {
+                    scenario
+                        .mechanism
+                        .system
+                        .actuators
+                        .iter_mut()
+                        .for_each(|a| a.limit = None);
+                }
+                let done = run_scenario(scenario).map_err(|e| match e {
+                    Failure::Run(m) => Failure::Run(format!("setting `{}`: {m}", s.label)),
+                    other => other,
+                });
+                bar.set_message(s.label.clone());
+                bar.inc(1);
+                done.map(|c| (s.label.clone(), c))
+            })
+            .collect()
+    };
+    bar.finish_and_clear();
+    results.into_iter().collect()
 }
 
 /// Runs a scenario once per damping value; with `unlimited`, the actuators' torque limits
@@ -271,36 +462,9 @@ pub fn damping_runs(
     damping: &[f64],
     unlimited: bool,
 ) -> Result<Vec<(String, Completed)>, Failure> {
-    let base = scenario::load(path, set).map_err(|e| Failure::Input(e.to_string()))?;
-    if base.mechanism.angles.is_empty() {
-        return Err(Failure::Input(format!(
-            "{}: --damping sets the friction of augmented joint angles, and this scenario has none",
-            base.file
-        )));
-    }
-    damping
-        .iter()
-        .map(|&d| {
-            if !(d.is_finite() && d >= 0.0) {
-                return Err(Failure::Input(format!(
-                    "--damping: {d} is not a friction coefficient ≥ 0"
-                )));
-            }
-            let mut all = set.to_vec();
-            all.extend(damping_overrides(&base.mechanism, d));
-            let mut scenario =
-                scenario::load(path, &all).map_err(|e| Failure::Input(e.to_string()))?;
-            if unlimited {
-                scenario
-                    .mechanism
-                    .system
-                    .actuators
-                    .iter_mut()
-                    .for_each(|a| a.limit = None);
-            }
-            run_scenario(scenario).map(|c| (format!("d = {d}"), c))
-        })
-        .collect()
+    let mut settings = comparison_settings(path, set, damping, &[])?;
+    settings.iter_mut().for_each(|s| s.unlimited = unlimited);
+    run_settings(path, set, &settings)
 }
 
 /// The side-by-side table of summaries, as text and as CSV.
@@ -401,44 +565,56 @@ pub fn summary_table(runs: &[(String, Completed)]) -> (String, Table) {
     (text, table)
 }
 
-/// `servodyn compare`: one run per damping value, figures and a summary table; with torque
-/// limits, each setting also without them.
-pub fn compare(
-    path: &Path,
-    out: &Path,
-    set: &[String],
-    damping: &[f64],
-    limits: &[String],
-) -> Result<(), Failure> {
-    let set = with_torque_limits(path, set, limits)?;
-    let mut runs = damping_runs(path, &set, damping, false)?;
-    let mut dirs: Vec<String> = damping.iter().map(|&d| damping_dir(d)).collect();
-    let limited = runs[0]
-        .1
-        .scenario
+/// What `servodyn compare` compares and how.
+#[derive(Debug, Clone, Default)]
+pub struct CompareOptions {
+    pub set: Vec<String>,
+    pub damping: Vec<f64>,
+    pub sweeps: Vec<String>,
+    pub limits: Vec<String>,
+    /// Worker threads; 0 for one per core.
+    pub jobs: usize,
+}
+
+/// `servodyn compare`: one run per setting, figures and a summary table; with torque limits,
+/// each setting also without them.
+pub fn compare(path: &Path, out: &Path, opts: &CompareOptions) -> Result<(), Failure> {
+    let set = with_torque_limits(path, &opts.set, &opts.limits)?;
+    let mut settings = comparison_settings(path, &set, &opts.damping, &opts.sweeps)?;
+    let base = scenario::load(path, &set).map_err(|e| Failure::Input(e.to_string()))?;
+    let limited = base
         .mechanism
         .system
         .actuators
         .iter()
         .any(|a| a.limit.is_some());
     if limited {
-        for run in runs.iter_mut() {
-            run.0.push_str(", limited");
-        }
-        for (mut run, d) in damping_runs(path, &set, damping, true)?
-            .into_iter()
-            .zip(damping)
-        {
-            run.0.push_str(", no limits");
-            runs.push(run);
-            dirs.push(format!("{}_unlimited", damping_dir(*d)));
-        }
+        let twins: Vec<Setting> = settings
+            .iter()
+            .map(|s| Setting {
+                label: format!("{}, no limits", s.label),
+                dir: format!("{}_unlimited", s.dir),
+                overrides: s.overrides.clone(),
+                unlimited: true,
+            })
+            .collect();
+        settings
+            .iter_mut()
+            .for_each(|s| s.label.push_str(", limited"));
+        settings.extend(twins);
     }
+    // --jobs threads for the runs and the figures.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.jobs)
+        .build()
+        .map_err(|e| Failure::Run(format!("cannot start {} worker threads: {e}", opts.jobs)))?;
+    let runs = pool.install(|| run_settings(path, &set, &settings))?;
     let name = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
     let (text, table) = summary_table(&runs);
+    let dirs: Vec<String> = settings.iter().map(|s| s.dir.clone()).collect();
     // Each setting's CSV files in its own directory.
     for (dir, (_, done)) in dirs.iter().zip(&runs) {
         write(&out.join(dir), &done.files()?)?;
@@ -447,7 +623,7 @@ pub fn compare(
     let labels: Vec<String> = runs.iter().map(|r| r.0.clone()).collect();
     csv[0].1 = relabel_settings(&csv[0].1, &labels);
     write(out, &csv)?;
-    draw_comparison(out, &name, &runs, &dirs)?;
+    pool.install(|| draw_comparison(out, &name, &runs, &dirs))?;
     for line in model_lines(&runs[0].1.scenario) {
         println!("{line}");
     }
@@ -494,40 +670,48 @@ fn draw_comparison(
     runs: &[(String, Completed)],
     settings: &[String],
 ) -> Result<(), Failure> {
+    use rayon::prelude::*;
+    type Job<'a> = Box<dyn Fn() -> Result<(), String> + Send + Sync + 'a>;
     let labelled = as_labelled(runs);
-    let fail = |e: String| Failure::Output(e);
-    if !labelled[0].mechanism.system.actuators.is_empty() {
-        torque_comparison(
-            &out.join("torques.png"),
-            &format!("{name}: actuator torques"),
-            &labelled,
-        )
-        .map_err(fail)?;
+    let labelled = &labelled;
+    let system = &labelled[0].mechanism.system;
+    let mut jobs: Vec<Job> = Vec::new();
+    if !system.actuators.is_empty() {
+        jobs.push(Box::new(move || {
+            torque_comparison(
+                &out.join("torques.png"),
+                &format!("{name}: actuator torques"),
+                labelled,
+            )
+        }));
     }
-    energy_comparison(
-        &out.join("energy.png"),
-        &format!("{name}: energy balance"),
-        &labelled,
-    )
-    .map_err(fail)?;
+    jobs.push(Box::new(move || {
+        energy_comparison(
+            &out.join("energy.png"),
+            &format!("{name}: energy balance"),
+            labelled,
+        )
+    }));
     for (run, setting) in labelled.iter().zip(settings) {
-        strobe_figure(&out.join(format!("strobe_{setting}.png")), name, run, 12).map_err(fail)?;
+        jobs.push(Box::new(move || {
+            strobe_figure(&out.join(format!("strobe_{setting}.png")), name, run, 12)
+        }));
     }
-    let limited = labelled[0]
-        .mechanism
-        .system
-        .actuators
-        .iter()
-        .any(|a| a.limit.is_some());
-    if limited && !labelled[0].mechanism.system.servos.is_empty() {
-        servo_error_figure(
-            &out.join("servo_error.png"),
-            &format!("{name}: servo error"),
-            &labelled,
-        )
-        .map_err(fail)?;
+    if system.actuators.iter().any(|a| a.limit.is_some()) && !system.servos.is_empty() {
+        jobs.push(Box::new(move || {
+            servo_error_figure(
+                &out.join("servo_error.png"),
+                &format!("{name}: servo error"),
+                labelled,
+            )
+        }));
     }
-    Ok(())
+    // The figures are independent: draw them in parallel, report the first failure.
+    jobs.par_iter()
+        .map(|job| job())
+        .collect::<Result<Vec<()>, String>>()
+        .map(|_| ())
+        .map_err(Failure::Output)
 }
 
 /// Reads a torque table (`t` and one column per actuator) for replaying over `grid`.
@@ -788,6 +972,17 @@ pub fn figures(scenarios: &Path, out: &Path) -> Result<Vec<PathBuf>, Failure> {
         "Three-bar linkage",
         &labelled[1],
         12,
+    )
+    .map_err(fail)?;
+
+    // A friction sweep of the passive joint (the scenario's [compare] section).
+    let sweep_file = scenarios.join("three_bar_sweep.toml");
+    let settings = comparison_settings(&sweep_file, &[], &[], &[])?;
+    let runs = run_settings(&sweep_file, &[], &settings)?;
+    torque_comparison(
+        &file("three_bar_sweep_torques.png"),
+        "Three-bar linkage: torques for passive-joint friction d3 = 0 … 8000 N m s/rad",
+        &as_labelled(&runs),
     )
     .map_err(fail)?;
 

@@ -75,21 +75,31 @@ gains NAME.saturated columns (1 at a limit) and the summary the time spent at a 
         )]
         torque_limit: Vec<String>,
     },
-    /// Run a scenario once per joint-friction value and compare torques, energy and motion.
+    /// Run a scenario once per setting (friction values, laws, any key) and compare torques,
+    /// energy and motion.
     #[command(
-        long_about = "Run the scenario once per value of --damping, with viscous friction \
-d on every augmented joint, and write in DIR: torques.png (one panel per actuator, one curve per \
-setting, as the paper's Figs. 7/8), energy.png (H, A_D, input work and H + A_D - W per setting), \
-strobe_d_VALUE.png (the mechanism at regular times, the path and the final position), \
-summary.csv (one row per setting) and one directory d_VALUE with the CSV files of each run. \
-Prints the summary figures side by side."
+        long_about = "Run the scenario once per setting and write in DIR: torques.png (one \
+panel per actuator, one curve per setting, as the paper's Figs. 7/8), energy.png (H, A_D, input \
+work and H + A_D - W per setting), strobe_SETTING.png (the mechanism at regular times, the path \
+and the final position), summary.csv (one row per setting: peak and RMS torque per actuator, \
+input work, dissipated energy, final angles, ...) and one directory per setting with its CSV \
+files. Prints the summary figures side by side.\n\n\
+Settings: --damping D,D,... (viscous friction d on every augmented joint) and --sweep \
+KEY=V1,V2,... (any scenario key; several sweeps give every combination), e.g.\n  \
+--sweep joint3.friction.d=0,500,1000,3000\n  \
+--sweep 'joint3.friction={ d = 0 },{ law = \"coulomb\", coulomb = 200, smoothing = 0.01 }'\n\
+A key may start with an entry's name (joint3.friction.d for joints.joint3.friction.d). Without \
+--damping and --sweep, the scenario's [compare] section is used. Settings run in parallel."
     )]
     Compare {
         /// The scenario file (TOML).
         scenario: PathBuf,
-        /// Friction coefficients d [N m s/rad], comma separated, e.g. 0,3000.
-        #[arg(long, value_delimiter = ',', required = true, value_name = "D,D,...")]
+        /// Friction coefficients d [N m s/rad] for every augmented joint, comma separated.
+        #[arg(long, value_delimiter = ',', value_name = "D,D,...")]
         damping: Vec<f64>,
+        /// Sweep a scenario key over values (TOML values, comma separated). Repeatable.
+        #[arg(long, value_name = "KEY=V1,V2,...")]
+        sweep: Vec<String>,
         /// Output directory (created if needed).
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
@@ -104,6 +114,9 @@ Prints the summary figures side by side."
             allow_hyphen_values = true
         )]
         torque_limit: Vec<String>,
+        /// Worker threads for the settings (0: one per core; 1: one after another).
+        #[arg(long, default_value_t = 0, value_name = "N")]
+        jobs: usize,
     },
     /// Drive the mechanism with a torque table and see how far it strays from the servo path.
     #[command(
@@ -139,6 +152,9 @@ reports the largest deviation of each servo point from its path."
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // The Newton systems are small: threads pay off across the settings of a comparison,
+    // not inside one factorisation.
+    faer::set_global_parallelism(faer::Par::Seq);
     let result = match cli.command {
         Command::Run {
             scenario,
@@ -149,10 +165,22 @@ fn main() -> ExitCode {
         Command::Compare {
             scenario,
             damping,
+            sweep,
             out,
             set,
             torque_limit,
-        } => commands::compare(&scenario, &out, &set, &damping, &torque_limit),
+            jobs,
+        } => commands::compare(
+            &scenario,
+            &out,
+            &commands::CompareOptions {
+                set,
+                damping,
+                sweeps: sweep,
+                limits: torque_limit,
+                jobs,
+            },
+        ),
         Command::Replay {
             scenario,
             torques,

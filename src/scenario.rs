@@ -55,6 +55,28 @@ pub struct ScenarioFile {
     pub actuators: Vec<ActuatorSpec>,
     #[serde(default)]
     pub start: StartSpec,
+    /// Settings that `servodyn compare` runs when given none on the command line.
+    #[serde(default)]
+    pub compare: Option<CompareSpec>,
+}
+
+/// The comparisons of a scenario file: damping values and/or sweeps over keys.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompareSpec {
+    /// Viscous friction d on every augmented joint angle, one run per value.
+    pub damping: Option<Vec<f64>>,
+    /// Sweeps over scenario keys; several sweeps give every combination.
+    #[serde(default)]
+    pub sweep: Vec<SweepSpec>,
+}
+
+/// One swept key and its values.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    pub key: String,
+    pub values: Vec<toml::Value>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -287,15 +309,24 @@ pub fn from_str(text: &str, file: &str, overrides: &[String]) -> Result<Scenario
         file: file.to_string(),
         message,
     };
-    let spec: ScenarioFile = if overrides.is_empty() {
+    let table: toml::Table = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+    let extends = table.contains_key("extends");
+    let spec: ScenarioFile = if overrides.is_empty() && !extends {
+        // Straight from the text, so that errors point at the file's lines.
         toml::from_str(text).map_err(|e| parse(e.to_string()))?
     } else {
-        let mut table: toml::Table = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        let mut table = resolve_extends(table, Path::new(file), 0)?;
         for arg in overrides {
             apply_override(&mut table, arg)?;
         }
         let patched = toml::to_string(&table).map_err(|e| parse(e.to_string()))?;
-        toml::from_str(&patched).map_err(|e| parse(format!("after the --set overrides: {e}")))?
+        let what = match (extends, overrides.is_empty()) {
+            (true, true) => "merged with the scenario it extends",
+            (true, false) => "merged with the scenario it extends and with the --set overrides",
+            _ => "with the --set overrides",
+        };
+        toml::from_str(&patched)
+            .map_err(|e| parse(format!("{what} (lines count in the merged text): {e}")))?
     };
     let (mechanism, grid, newton) = build(&spec, file)?;
     Ok(Scenario {
@@ -305,6 +336,100 @@ pub fn from_str(text: &str, file: &str, overrides: &[String]) -> Result<Scenario
         grid,
         newton,
     })
+}
+
+/// Replaces `extends = "base.toml"` (relative to the file) by the base scenario with this
+/// file's keys merged over it: tables merge key by key, arrays of named tables (bodies,
+/// joints, …) merge entry by entry by `name` (new names are appended), other values replace.
+fn resolve_extends(
+    mut table: toml::Table,
+    file: &Path,
+    depth: usize,
+) -> Result<toml::Table, ScenarioError> {
+    let Some(base) = table.remove("extends") else {
+        return Ok(table);
+    };
+    let invalid = |message: String| ScenarioError::Invalid {
+        file: file.display().to_string(),
+        key: "extends".into(),
+        message,
+    };
+    let toml::Value::String(base) = base else {
+        return Err(invalid(
+            "expected the path of a scenario file (a string)".into(),
+        ));
+    };
+    if depth >= 8 {
+        return Err(invalid("more than 8 levels of `extends` (a cycle?)".into()));
+    }
+    let base_path = file.parent().unwrap_or(Path::new(".")).join(&base);
+    let base_file = base_path.display().to_string();
+    let text = std::fs::read_to_string(&base_path)
+        .map_err(|e| invalid(format!("cannot read `{base_file}`: {e}")))?;
+    let base_table: toml::Table = toml::from_str(&text).map_err(|e| ScenarioError::Parse {
+        file: base_file.clone(),
+        message: e.to_string(),
+    })?;
+    let mut merged = resolve_extends(base_table, &base_path, depth + 1)?;
+    merge(&mut merged, table);
+    Ok(merged)
+}
+
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (key, value) in over {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (Some(toml::Value::Array(b)), toml::Value::Array(o))
+                if o.iter().all(|v| v.get("name").is_some())
+                    && b.iter().all(|v| v.get("name").is_some()) =>
+            {
+                for item in o {
+                    let name = item.get("name").cloned();
+                    match b.iter_mut().find(|x| x.get("name") == name.as_ref()) {
+                        Some(toml::Value::Table(existing)) => {
+                            if let toml::Value::Table(t) = item {
+                                merge(existing, t);
+                            }
+                        }
+                        _ => b.push(item),
+                    }
+                }
+            }
+            (_, value) => {
+                base.insert(key, value);
+            }
+        }
+    }
+}
+
+/// Arrays of named entries, which `--set` keys may address by entry name.
+const NAMED_ARRAYS: [&str; 7] = [
+    "bodies",
+    "particles",
+    "joints",
+    "springs",
+    "dampers",
+    "servos",
+    "actuators",
+];
+
+/// A key may start with an entry name instead of its array: `joint3.friction.d` stands for
+/// `joints.joint3.friction.d` when `joint3` is not a top-level key.
+pub fn resolve_key(table: &toml::Table, key: &str) -> String {
+    let first = key.split('.').next().unwrap_or("");
+    if table.contains_key(first) {
+        return key.to_string();
+    }
+    for array in NAMED_ARRAYS {
+        if let Some(toml::Value::Array(items)) = table.get(array)
+            && items
+                .iter()
+                .any(|v| v.get("name").and_then(|n| n.as_str()) == Some(first))
+        {
+            return format!("{array}.{key}");
+        }
+    }
+    key.to_string()
 }
 
 /// Parses the value of `--set KEY=VALUE` as TOML, or as a bare string when it is not TOML.
@@ -326,7 +451,8 @@ pub fn apply_override(table: &mut toml::Table, arg: &str) -> Result<(), Scenario
     let (key, raw) = arg
         .split_once('=')
         .ok_or_else(|| fail("expected KEY=VALUE, e.g. joints.hinge.friction.d=0".into()))?;
-    let segments: Vec<&str> = key.trim().split('.').collect();
+    let key = resolve_key(table, key.trim());
+    let segments: Vec<&str> = key.split('.').collect();
     if segments.iter().any(|s| s.is_empty()) {
         return Err(fail(format!("`{key}` is not a dotted key path")));
     }

@@ -591,8 +591,14 @@ fn figures_regenerates_every_png() {
 
 #[test]
 fn bad_torque_limits_fail_clearly() {
-    let limited =
-        std::fs::read_to_string(manifest_path("trajectories/three_bar_limited.toml")).unwrap();
+    // The copy in a scratch directory extends the shipped base by its absolute path.
+    let base = manifest_path("trajectories/three_bar.toml");
+    let limited = std::fs::read_to_string(manifest_path("trajectories/three_bar_limited.toml"))
+        .unwrap()
+        .replace(
+            "extends = \"three_bar.toml\"",
+            &format!("extends = {:?}", base.display().to_string()),
+        );
     let edit_l = |from: &str, to: &str| {
         assert!(limited.contains(from));
         limited.replacen(from, to, 1)
@@ -678,4 +684,137 @@ fn torque_limits_from_the_command_line_bite() {
         torques.lines().next().unwrap(),
         "t,tau1,tau2,tau1.saturated,tau2.saturated"
     );
+}
+
+fn compare_in(dir: &Path, args: &[&str]) -> Outcome {
+    let out = bin()
+        .arg("compare")
+        .args(args)
+        .arg("--out")
+        .arg(dir)
+        .output()
+        .unwrap();
+    Outcome {
+        code: out.status.code().unwrap_or(-1),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+    }
+}
+
+#[test]
+fn a_sweep_is_deterministic_and_parallel_runs_agree() {
+    let file = manifest_path("trajectories/three_bar_sweep.toml");
+    let file = file.to_str().unwrap();
+    let (a, b) = (scratch("sweep-a"), scratch("sweep-b"));
+    let o = compare_in(&a, &[file, "--jobs", "2"]);
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let o2 = compare_in(&b, &[file, "--jobs", "1"]);
+    assert_eq!(o2.code, 0, "{}", o2.stderr);
+    for name in ["summary.csv", "torques.png", "energy.png"] {
+        let (x, y) = (
+            std::fs::read(a.join(name)).unwrap(),
+            std::fs::read(b.join(name)).unwrap(),
+        );
+        assert!(x == y, "{name} differs between runs");
+    }
+    let csv = std::fs::read_to_string(a.join("summary.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    for col in [
+        "setting",
+        "tau1 peak [N m]",
+        "tau2 RMS [N m]",
+        "input work W [J]",
+        "dissipated A_D [J]",
+        "final joint3 [deg]",
+    ] {
+        assert!(header.contains(col), "summary.csv lacks {col}: {header}");
+    }
+    assert_eq!(csv.lines().count(), 1 + 8);
+    assert!(
+        csv.lines()
+            .nth(1)
+            .unwrap()
+            .starts_with("joint3.friction.d = 0,")
+    );
+    // Eight settings, each with its files.
+    let dirs = std::fs::read_dir(&a)
+        .unwrap()
+        .filter(|e| e.as_ref().unwrap().path().is_dir())
+        .count();
+    assert_eq!(dirs, 8);
+}
+
+#[test]
+fn sweeps_of_laws_and_combinations_run() {
+    let dir = scratch("sweep-laws");
+    let o = compare_in(
+        &dir,
+        &[
+            manifest_path("trajectories/three_bar.toml")
+                .to_str()
+                .unwrap(),
+            "--sweep",
+            "joint3.friction={ d = 0 },{ law = \"coulomb\", coulomb = 500, smoothing = 0.01 },{ law = \"stribeck\", coulomb = 500, static_peak = 800, stribeck_rate = 0.05, d = 100, smoothing = 0.01 }",
+            "--damping",
+            "0,3000",
+        ],
+    );
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let csv = std::fs::read_to_string(dir.join("summary.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 6, "2 damping values × 3 laws");
+    assert!(o.stdout.contains("law = \"coulomb\""), "{}", o.stdout);
+}
+
+#[test]
+fn bad_sweeps_fail_clearly() {
+    let file = manifest_path("trajectories/three_bar.toml");
+    let file = file.to_str().unwrap();
+    let cases: [(&str, &[&str], &[&str]); 7] = [
+        (
+            "unknown-key",
+            &["--sweep", "joint3.friction.dd=1,2"],
+            &["--sweep joint3.friction.dd=1,2", "unknown field `dd`"],
+        ),
+        (
+            "unknown-entry",
+            &["--sweep", "joint9.friction.d=1,2"],
+            &["--sweep", "joint9"],
+        ),
+        (
+            "unknown-top-key",
+            &["--sweep", "nosuch=1,2"],
+            &["--sweep nosuch=1,2", "nosuch"],
+        ),
+        (
+            "unknown-law",
+            &["--sweep", "joint3.friction.law=viscous,magic"],
+            &["unknown friction law `magic`"],
+        ),
+        (
+            "negative",
+            &["--sweep", "joint3.friction.d=100,-5"],
+            &["joints[joint3].friction.d", "-5"],
+        ),
+        (
+            "no-values",
+            &["--sweep", "joint3.friction.d="],
+            &["no values"],
+        ),
+        ("nothing", &[], &["nothing to compare"]),
+    ];
+    for (name, args, expect) in cases {
+        let dir = scratch(&format!("bad-sweep-{name}"));
+        let mut all = vec![file];
+        all.extend_from_slice(args);
+        let o = compare_in(&dir, &all);
+        assert_eq!(o.code, 3, "{name}: {}", o.stderr);
+        for e in expect {
+            assert!(
+                o.stderr.contains(e),
+                "{name}: message lacks `{e}`: {}",
+                o.stderr
+            );
+        }
+        assert!(!dir.join("summary.csv").exists(), "{name}: output written");
+    }
 }

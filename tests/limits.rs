@@ -335,3 +335,32 @@ fn a_qp_clarabel_cannot_solve_reports_its_status() {
     let err = qp.solve().unwrap_err();
     assert!(err.contains("clarabel"), "{err}");
 }
+
+/// `three_bar_limited.toml` extends `three_bar.toml`; it must be the base with the limits.
+#[test]
+fn an_extending_scenario_is_its_base_with_the_changes() {
+    let a = run(&shipped("three_bar_limited.toml", &[]));
+    let b = run(&shipped(
+        "three_bar.toml",
+        &[
+            "actuators.tau1.limit=8000.0",
+            "actuators.tau2.limit=[-5000.0, 5000.0]",
+        ],
+    ));
+    assert_eq!(a.q, b.q);
+    assert_eq!(a.torques, b.torques);
+}
+
+#[test]
+fn a_missing_or_cyclic_base_is_an_error() {
+    let dir = std::env::temp_dir().join(format!("servodyn-extends-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let a = dir.join("a.toml");
+    std::fs::write(&a, "extends = \"b.toml\"\n").unwrap();
+    let err = servodyn::scenario::load(&a, &[]).err().unwrap().to_string();
+    assert!(err.contains("extends") && err.contains("b.toml"), "{err}");
+    std::fs::write(dir.join("b.toml"), "extends = \"a.toml\"\n").unwrap();
+    let err = servodyn::scenario::load(&a, &[]).err().unwrap().to_string();
+    assert!(err.contains("cycle"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
