@@ -20,7 +20,9 @@
 //! below `stagnation_tolerance · max(1, |q|∞)` and no longer decreases tenfold per iteration is
 //! accepted as converged.
 
-use crate::linalg::{DenseMatrix, FaerDenseLu, LinearSolver, Offset, Sink};
+use crate::linalg::{
+    DenseMatrix, FaerDenseLu, LinearSolver, NewtonMatrix, Offset, Sink, SolverKind, newton_matrix,
+};
 use crate::model::System;
 
 /// Newton settings of the BEM step.
@@ -31,6 +33,11 @@ pub struct NewtonSettings {
     /// Residual level below which stagnation counts as convergence at round-off.
     pub stagnation_tolerance: f64,
     pub max_iterations: usize,
+    /// Dense or sparse factorisation of the Newton matrix.
+    pub solver: SolverKind,
+    /// Keep a factorisation from one step to the next as the chord matrix (where the
+    /// factorisation is expensive, i.e. on the sparse path).
+    pub reuse_across_steps: bool,
 }
 
 impl Default for NewtonSettings {
@@ -39,6 +46,8 @@ impl Default for NewtonSettings {
             tolerance: 1e-15,
             stagnation_tolerance: 1e-11,
             max_iterations: 30,
+            solver: SolverKind::Auto,
+            reuse_across_steps: true,
         }
     }
 }
@@ -67,6 +76,9 @@ pub struct StepSolution {
     /// Which actuators sit at a torque limit in this step.
     pub saturated: Vec<bool>,
     pub iterations: usize,
+    /// How many of the iterations assembled and factorised the matrix (chord iterations
+    /// reuse the factorisation).
+    pub factorisations: usize,
     pub residual: f64,
 }
 
@@ -86,7 +98,15 @@ pub struct BemStepper<'s> {
     pub settings: NewtonSettings,
     pub(crate) solver: Box<dyn LinearSolver + 's>,
     residual_scale: Vec<f64>,
+    /// Dense storage for the torque-limited step, allocated on first use.
     pub(crate) matrix: DenseMatrix,
+    newton: Option<Box<dyn NewtonMatrix + 's>>,
+    /// Number of constraint equations and of servo equations (summed once: the elements are
+    /// many).
+    constraints: usize,
+    servo_rows: usize,
+    /// The step size of the factorisation held in `newton`, if it is valid.
+    factored_dt: Option<f64>,
 }
 
 impl<'s> BemStepper<'s> {
@@ -109,26 +129,30 @@ impl<'s> BemStepper<'s> {
             settings,
             solver: Box::new(FaerDenseLu),
             residual_scale,
-            matrix: DenseMatrix::zeros(n + m, n + m),
+            matrix: DenseMatrix::zeros(0, 0),
+            newton: Some(newton_matrix(n + m, settings.solver)),
+            factored_dt: None,
+            constraints: system.constraint_count(),
+            servo_rows: system.servo_count(),
         }
     }
 
     /// Number of unknowns [q_{n+1}, λ̄, μ].
     pub fn unknowns(&self) -> usize {
         let s = self.system;
-        s.dim() + s.constraint_count() + s.actuators.len()
+        s.dim() + self.constraints + s.actuators.len()
     }
 
     /// r(x) of the step for x = [q_{n+1}, λ̄, μ].
     pub fn residual(&self, start: &StepStart, x: &[f64]) -> Vec<f64> {
         let sys = self.system;
         let n = sys.dim();
-        let m = sys.constraint_count();
+        let m = self.constraints;
         let (q0, v0, dt) = (start.q, start.v, start.dt);
         let (q1, rest) = x.split_at(n);
         let (lambda, mu) = rest.split_at(m);
         let t_mid = start.t + 0.5 * dt;
-        let mut r = vec![0.0; n + m + sys.servo_count()];
+        let mut r = vec![0.0; n + m + self.servo_rows];
         let (rq, rest) = r.split_at_mut(n);
         let (rc, rs) = rest.split_at_mut(m);
         for i in 0..n {
@@ -168,14 +192,20 @@ impl<'s> BemStepper<'s> {
 
     /// The Newton matrix ∂r/∂x at x.
     pub fn assemble_matrix(&self, start: &StepStart, x: &[f64], a: &mut DenseMatrix) {
+        a.clear();
+        self.assemble_into(start, x, a);
+    }
+
+    /// Adds the entries of ∂r/∂x at x to `a`; every call emits the same entries in the same
+    /// order (the sparse factorisation relies on it).
+    pub fn assemble_into(&self, start: &StepStart, x: &[f64], a: &mut dyn Sink) {
         let sys = self.system;
         let n = sys.dim();
-        let m = sys.constraint_count();
+        let m = self.constraints;
         let (q0, dt) = (start.q, start.dt);
         let (q1, rest) = x.split_at(n);
         let lambda = &rest[..m];
         let t_mid = start.t + 0.5 * dt;
-        a.clear();
         for i in 0..n {
             a.add(i, i, 2.0 * sys.mass[i] / (dt * dt));
         }
@@ -279,7 +309,7 @@ impl<'s> BemStepper<'s> {
             residual,
             reason: reason.to_string(),
         };
-        if self.system.servo_count() != self.system.actuators.len() {
+        if self.servo_rows != self.system.actuators.len() {
             return Err(fail(
                 0,
                 f64::NAN,
@@ -289,15 +319,25 @@ impl<'s> BemStepper<'s> {
         let mut r = self.residual(start, &x);
         let mut norm = self.scaled_norm(start, &r);
         let mut previous = f64::INFINITY;
+        // The factorisation of the previous step serves as the chord matrix of the first
+        // iteration: between steps the matrix changes by O(Δt).
+        let reuse = self.settings.reuse_across_steps
+            && self.newton.as_ref().is_some_and(|n| n.reuse_across_steps());
+        let mut factored = reuse && self.factored_dt == Some(start.dt);
+        let mut factorisations = 0usize;
+        let mut last_fresh = false;
         for iteration in 0..=self.settings.max_iterations {
             if !norm.is_finite() {
                 return Err(fail(iteration, norm, "non-finite residual"));
             }
             let level = scale(&x);
+            // Stagnation means round-off after a step with a fresh matrix; after a chord step
+            // only a hundredfold lower level counts, else a full Newton step follows.
+            let floor = if last_fresh { 1.0 } else { 1e-2 };
             let stagnated =
-                norm <= self.settings.stagnation_tolerance * level && norm > 0.1 * previous;
+                norm <= floor * self.settings.stagnation_tolerance * level && norm > 0.1 * previous;
             if norm <= self.settings.tolerance * level || stagnated {
-                let m = self.system.constraint_count();
+                let m = self.constraints;
                 let q1 = x[..n].to_vec();
                 let v1 = (0..n)
                     .map(|i| 2.0 * (q1[i] - start.q[i]) / start.dt - start.v[i])
@@ -309,16 +349,26 @@ impl<'s> BemStepper<'s> {
                     mu: x[n + m..].to_vec(),
                     saturated: vec![false; self.system.actuators.len()],
                     iterations: iteration,
+                    factorisations,
                     residual: norm,
                 });
             }
             if iteration == self.settings.max_iterations {
                 break;
             }
-            let mut a = std::mem::replace(&mut self.matrix, DenseMatrix::zeros(0, 0));
-            self.assemble_matrix(start, &x, &mut a);
-            let dx = self.solver.solve(&a, &r);
-            self.matrix = a;
+            // Chord iterations: the factorisation of the first iteration is reused while it
+            // still contracts the residual at least tenfold per iteration; otherwise the
+            // matrix is assembled and factorised anew (full Newton).
+            let refactor = !factored || norm > 0.1 * previous;
+            let mut newton = self.newton.take().expect("the Newton matrix is put back");
+            if refactor {
+                factored = newton.factor(&mut |sink| self.assemble_into(start, &x, sink));
+                factorisations += 1;
+            }
+            last_fresh = refactor;
+            let dx = if factored { newton.solve(&r) } else { None };
+            self.newton = Some(newton);
+            self.factored_dt = factored.then_some(start.dt);
             let Some(dx) = dx else {
                 return Err(fail(iteration, norm, "singular Newton matrix"));
             };

@@ -7,6 +7,7 @@
 //! mechanism from a TOML file; [`output`] writes the results.
 
 pub mod bem;
+pub mod bench;
 pub mod boxqp;
 pub mod commands;
 pub mod figures;

@@ -51,6 +51,9 @@ impl BemStepper<'_> {
         let mut last_dmu = f64::INFINITY;
         let mut previous_norm = f64::INFINITY;
         let mut a = std::mem::replace(&mut self.matrix, DenseMatrix::zeros(0, 0));
+        if a.rows != ny + k {
+            a = DenseMatrix::zeros(ny + k, ny + k);
+        }
         let result = (|| {
             for iteration in 0..=self.settings.max_iterations {
                 let r = self.residual(start, &x);
@@ -84,6 +87,7 @@ impl BemStepper<'_> {
                         mu: x[ny..].to_vec(),
                         saturated: active.iter().map(|b| *b != Bound::Free).collect(),
                         iterations: iteration,
+                        factorisations: iteration,
                         residual: norm,
                     });
                 }

@@ -118,3 +118,197 @@ impl LinearSolver for FaerDenseLu {
         out.data.iter().all(|v| v.is_finite()).then_some(out)
     }
 }
+
+/// Entries collected in assembly order, for a sparse matrix of fixed pattern.
+#[derive(Debug, Clone, Default)]
+pub struct Triplets {
+    pub rows: Vec<usize>,
+    pub cols: Vec<usize>,
+    pub vals: Vec<f64>,
+}
+
+impl Triplets {
+    pub fn clear(&mut self) {
+        self.rows.clear();
+        self.cols.clear();
+        self.vals.clear();
+    }
+}
+
+impl Sink for Triplets {
+    fn add(&mut self, row: usize, col: usize, value: f64) {
+        self.rows.push(row);
+        self.cols.push(col);
+        self.vals.push(value);
+    }
+}
+
+/// Which factorisation the Newton iteration uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SolverKind {
+    /// Dense below [`DENSE_LIMIT`] unknowns, sparse above.
+    #[default]
+    Auto,
+    Dense,
+    Sparse,
+}
+
+/// Up to this many unknowns `auto` uses the dense LU with full Newton steps; above, the sparse
+/// LU whose factorisation is reused as a chord matrix across iterations and steps. From
+/// `servodyn bench`: the sparse path wins from about 100 unknowns on (chain N = 10: 41 µs
+/// against 116 µs per step); below, both take 10-25 µs per step, and full Newton keeps the
+/// iteration count of small servo problems at 2-4.
+pub const DENSE_LIMIT: usize = 60;
+
+/// The Newton matrix of a step: assembled through a [`Sink`], factorised, solved.
+pub trait NewtonMatrix {
+    /// Assembles the matrix afresh with `fill` and factorises it; `false` if singular.
+    fn factor(&mut self, fill: &mut dyn FnMut(&mut dyn Sink)) -> bool;
+    /// Solves with the last factorisation.
+    fn solve(&mut self, b: &[f64]) -> Option<Vec<f64>>;
+    /// Whether a factorisation is worth keeping from one step to the next as a chord matrix
+    /// (when factorising costs much more than evaluating a residual).
+    fn reuse_across_steps(&self) -> bool {
+        false
+    }
+}
+
+/// A Newton matrix of `n` unknowns with the factorisation `kind`.
+pub fn newton_matrix(n: usize, kind: SolverKind) -> Box<dyn NewtonMatrix> {
+    let sparse = match kind {
+        SolverKind::Auto => n > DENSE_LIMIT,
+        SolverKind::Dense => false,
+        SolverKind::Sparse => true,
+    };
+    if sparse {
+        Box::new(SparseNewton::new(n))
+    } else {
+        Box::new(DenseNewton {
+            matrix: DenseMatrix::zeros(n, n),
+            lu: None,
+        })
+    }
+}
+
+/// Dense storage, faer's partial-pivoting LU.
+pub struct DenseNewton {
+    matrix: DenseMatrix,
+    lu: Option<faer::linalg::solvers::PartialPivLu<f64>>,
+}
+
+impl NewtonMatrix for DenseNewton {
+    fn factor(&mut self, fill: &mut dyn FnMut(&mut dyn Sink)) -> bool {
+        self.matrix.clear();
+        fill(&mut self.matrix);
+        let n = self.matrix.rows;
+        let a = faer::MatRef::from_column_major_slice(&self.matrix.data, n, n);
+        self.lu = Some(a.partial_piv_lu());
+        true
+    }
+
+    fn solve(&mut self, b: &[f64]) -> Option<Vec<f64>> {
+        let lu = self.lu.as_ref()?;
+        let rhs = faer::MatRef::from_column_major_slice(b, b.len(), 1);
+        let x = lu.solve(rhs);
+        let out: Vec<f64> = (0..b.len()).map(|i| x[(i, 0)]).collect();
+        out.iter().all(|v| v.is_finite()).then_some(out)
+    }
+}
+
+/// Sparse storage in one fixed pattern: the symbolic LU (column ordering, elimination tree)
+/// is computed once from the first assembly, and every later assembly only refactors
+/// numerically.
+pub struct SparseNewton {
+    n: usize,
+    entries: Triplets,
+    pattern: Option<SparsePattern>,
+    lu: Option<faer::sparse::linalg::solvers::Lu<usize, f64>>,
+}
+
+struct SparsePattern {
+    rows: Vec<usize>,
+    cols: Vec<usize>,
+    structure: faer::sparse::SymbolicSparseColMat<usize>,
+    order: faer::sparse::Argsort<usize>,
+    symbolic: faer::sparse::linalg::solvers::SymbolicLu<usize>,
+}
+
+impl SparseNewton {
+    pub fn new(n: usize) -> Self {
+        Self {
+            n,
+            entries: Triplets::default(),
+            pattern: None,
+            lu: None,
+        }
+    }
+
+    fn build_pattern(&self) -> Option<SparsePattern> {
+        let pairs: Vec<faer::sparse::Pair<usize, usize>> = self
+            .entries
+            .rows
+            .iter()
+            .zip(&self.entries.cols)
+            .map(|(&row, &col)| faer::sparse::Pair { row, col })
+            .collect();
+        let (structure, order) =
+            faer::sparse::SymbolicSparseColMat::try_new_from_indices(self.n, self.n, &pairs)
+                .ok()?;
+        let symbolic =
+            faer::sparse::linalg::solvers::SymbolicLu::try_new(structure.as_ref()).ok()?;
+        Some(SparsePattern {
+            rows: self.entries.rows.clone(),
+            cols: self.entries.cols.clone(),
+            structure,
+            order,
+            symbolic,
+        })
+    }
+}
+
+impl NewtonMatrix for SparseNewton {
+    fn factor(&mut self, fill: &mut dyn FnMut(&mut dyn Sink)) -> bool {
+        self.entries.clear();
+        fill(&mut self.entries);
+        // The elements emit the same entries in the same order at every assembly (a property
+        // of the assembly, checked in full in debug builds); a different count rebuilds.
+        let same = self.pattern.as_ref().is_some_and(|p| {
+            debug_assert!(
+                p.rows.len() != self.entries.rows.len()
+                    || (p.rows == self.entries.rows && p.cols == self.entries.cols)
+            );
+            p.rows.len() == self.entries.rows.len()
+        });
+        if !same {
+            self.pattern = self.build_pattern();
+        }
+        let Some(p) = &self.pattern else {
+            return false;
+        };
+        let Ok(a) = faer::sparse::SparseColMat::new_from_argsort(
+            p.structure.clone(),
+            &p.order,
+            &self.entries.vals,
+        ) else {
+            return false;
+        };
+        self.lu = faer::sparse::linalg::solvers::Lu::try_new_with_symbolic(
+            p.symbolic.clone(),
+            a.as_ref(),
+        )
+        .ok();
+        self.lu.is_some()
+    }
+
+    fn solve(&mut self, b: &[f64]) -> Option<Vec<f64>> {
+        let lu = self.lu.as_ref()?;
+        let rhs = faer::MatRef::from_column_major_slice(b, b.len(), 1);
+        let x = lu.solve(rhs);
+        let out: Vec<f64> = (0..b.len()).map(|i| x[(i, 0)]).collect();
+        out.iter().all(|v| v.is_finite()).then_some(out)
+    }
+
+    fn reuse_across_steps(&self) -> bool {
+        true
+    }
+}

@@ -139,6 +139,32 @@ reports the largest deviation of each servo point from its path."
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Time the BEM step: an N-link pendulum chain for several N, and a servo problem.
+    #[command(
+        long_about = "Time the BEM step and print one row per case: microseconds per \
+step, Newton iterations per step, the factorisation used, and the peak memory of the case.\n\n\
+The chain: N uniform bars (1 m, 1 kg) joined at their ends, hinged to the ground at the \
+origin, under gravity, without friction; at rest, straight, at 45° from the downward vertical; \
+1000 steps of Δt = 1e-3 s. Each case runs in its own process. The servo case is the scenario \
+given with --servo (default trajectories/three_bar.toml)."
+    )]
+    Bench {
+        /// Chain sizes N, comma separated.
+        #[arg(long, value_delimiter = ',', default_value = "3,10,30,100,300,1000")]
+        sizes: Vec<usize>,
+        /// The servo scenario to time.
+        #[arg(long, default_value = "trajectories/three_bar.toml")]
+        servo: PathBuf,
+        /// Factorisation: auto, dense or sparse.
+        #[arg(long, default_value = "auto")]
+        solver: String,
+        /// Run one chain case in this process (used by bench itself).
+        #[arg(long, hide = true)]
+        one: Option<usize>,
+        /// Run the servo case in this process (used by bench itself).
+        #[arg(long, hide = true)]
+        one_servo: bool,
+    },
     /// Regenerate every PNG in figures/ from the shipped scenarios.
     Figures {
         /// Directory of the shipped scenarios.
@@ -148,6 +174,71 @@ reports the largest deviation of each servo point from its path."
         #[arg(long, default_value = "figures", value_name = "DIR")]
         out: PathBuf,
     },
+}
+
+fn bench(
+    sizes: Vec<usize>,
+    servo: PathBuf,
+    solver: String,
+    one: Option<usize>,
+    one_servo: bool,
+) -> Result<(), Failure> {
+    use servodyn::linalg::SolverKind;
+    let kind = match solver.as_str() {
+        "auto" => SolverKind::Auto,
+        "dense" => SolverKind::Dense,
+        "sparse" => SolverKind::Sparse,
+        other => {
+            return Err(Failure::Input(format!(
+                "--solver: unknown solver `{other}` (known: auto, dense, sparse)"
+            )));
+        }
+    };
+    if one.is_some() || one_servo {
+        let line = servodyn::bench::one_case(one, one_servo.then_some(servo.as_path()), kind)?;
+        println!("{line}");
+        return Ok(());
+    }
+    let exe = std::env::current_exe()
+        .map_err(|e| Failure::Run(format!("cannot find the servodyn executable: {e}")))?;
+    println!(
+        "{:<40} {:>9} {:>6} {:>10} {:>12} {:>12} {:>7} {:>9}",
+        "case", "unknowns", "steps", "µs/step", "Newton/step", "factor/step", "solver", "peak MiB"
+    );
+    let mut cases: Vec<Vec<String>> = sizes
+        .iter()
+        .map(|n| vec!["--one".to_string(), n.to_string()])
+        .collect();
+    cases.push(vec![
+        "--one-servo".to_string(),
+        "--servo".to_string(),
+        servo.display().to_string(),
+    ]);
+    for args in cases {
+        let out = std::process::Command::new(&exe)
+            .arg("bench")
+            .args(&args)
+            .arg("--solver")
+            .arg(&solver)
+            .output()
+            .map_err(|e| Failure::Run(format!("cannot run a bench case: {e}")))?;
+        if !out.status.success() {
+            return Err(Failure::Run(format!(
+                "bench case {}: {}",
+                args.join(" "),
+                String::from_utf8_lossy(&out.stderr).trim()
+            )));
+        }
+        let line = String::from_utf8_lossy(&out.stdout);
+        let f: Vec<&str> = line.trim().split('\t').collect();
+        if f.len() == 8 {
+            println!(
+                "{:<40} {:>9} {:>6} {:>10} {:>12} {:>12} {:>7} {:>9}",
+                f[0], f[1], f[2], f[3], f[4], f[5], f[6], f[7]
+            );
+        }
+    }
+    Ok(())
 }
 
 fn main() -> ExitCode {
@@ -187,6 +278,13 @@ fn main() -> ExitCode {
             out,
             set,
         } => commands::replay(&scenario, &torques, &out, &set),
+        Command::Bench {
+            sizes,
+            servo,
+            solver,
+            one,
+            one_servo,
+        } => bench(sizes, servo, solver, one, one_servo),
         Command::Figures { scenarios, out } => commands::figures(&scenarios, &out).map(|written| {
             for p in written {
                 println!("wrote {}", p.display());

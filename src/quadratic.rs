@@ -8,6 +8,33 @@
 
 use crate::linalg::Sink;
 
+/// Read access to coordinate values: a state vector, or the mid-point of two evaluated on
+/// the fly (so that no n-vector is built per element and step).
+pub trait Coords {
+    fn at(&self, k: usize) -> f64;
+}
+
+impl Coords for [f64] {
+    fn at(&self, k: usize) -> f64 {
+        self[k]
+    }
+}
+
+impl Coords for Vec<f64> {
+    fn at(&self, k: usize) -> f64 {
+        self[k]
+    }
+}
+
+/// The mid-point q_{n+1/2} = (q_n + q_{n+1})/2.
+pub struct Mid<'a>(pub &'a [f64], pub &'a [f64]);
+
+impl Coords for Mid<'_> {
+    fn at(&self, k: usize) -> f64 {
+        0.5 * (self.0[k] + self.1[k])
+    }
+}
+
 /// `f(q) = c + Σ g_k q_k + Σ h_ij q_i q_j`, stored as sparse term lists.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Quadratic {
@@ -83,46 +110,58 @@ impl Quadratic {
         Quadratic::product(&a[0], &b[1]).plus(&Quadratic::product(&a[1], &b[0]).scaled(-1.0))
     }
 
-    pub fn value(&self, q: &[f64]) -> f64 {
+    pub fn value<Q: Coords + ?Sized>(&self, q: &Q) -> f64 {
         self.constant
-            + self.linear.iter().map(|&(k, w)| w * q[k]).sum::<f64>()
+            + self.linear.iter().map(|&(k, w)| w * q.at(k)).sum::<f64>()
             + self
                 .bilinear
                 .iter()
-                .map(|&(i, j, h)| h * q[i] * q[j])
+                .map(|&(i, j, h)| h * q.at(i) * q.at(j))
                 .sum::<f64>()
     }
 
     /// Adds `w ∇f(q)` into `out`.
-    pub fn add_gradient(&self, q: &[f64], w: f64, out: &mut [f64]) {
+    pub fn add_gradient<Q: Coords + ?Sized>(&self, q: &Q, w: f64, out: &mut [f64]) {
         for &(k, g) in &self.linear {
             out[k] += w * g;
         }
         for &(i, j, h) in &self.bilinear {
-            out[i] += w * h * q[j];
-            out[j] += w * h * q[i];
+            out[i] += w * h * q.at(j);
+            out[j] += w * h * q.at(i);
         }
     }
 
     /// Adds `w ∇f(q)` as row `row` of a matrix.
-    pub fn add_gradient_row(&self, q: &[f64], w: f64, row: usize, sink: &mut dyn Sink) {
+    pub fn add_gradient_row<Q: Coords + ?Sized>(
+        &self,
+        q: &Q,
+        w: f64,
+        row: usize,
+        sink: &mut dyn Sink,
+    ) {
         for &(k, g) in &self.linear {
             sink.add(row, k, w * g);
         }
         for &(i, j, h) in &self.bilinear {
-            sink.add(row, i, w * h * q[j]);
-            sink.add(row, j, w * h * q[i]);
+            sink.add(row, i, w * h * q.at(j));
+            sink.add(row, j, w * h * q.at(i));
         }
     }
 
     /// Adds `w ∇f(q)` as column `col` of a matrix.
-    pub fn add_gradient_col(&self, q: &[f64], w: f64, col: usize, sink: &mut dyn Sink) {
+    pub fn add_gradient_col<Q: Coords + ?Sized>(
+        &self,
+        q: &Q,
+        w: f64,
+        col: usize,
+        sink: &mut dyn Sink,
+    ) {
         for &(k, g) in &self.linear {
             sink.add(k, col, w * g);
         }
         for &(i, j, h) in &self.bilinear {
-            sink.add(i, col, w * h * q[j]);
-            sink.add(j, col, w * h * q[i]);
+            sink.add(i, col, w * h * q.at(j));
+            sink.add(j, col, w * h * q.at(i));
         }
     }
 
@@ -141,9 +180,4 @@ impl Quadratic {
             .map(|t| t.0)
             .chain(self.bilinear.iter().flat_map(|t| [t.0, t.1]))
     }
-}
-
-/// Mid-point of two coordinate vectors.
-pub fn midpoint(q0: &[f64], q1: &[f64]) -> Vec<f64> {
-    q0.iter().zip(q1).map(|(a, b)| 0.5 * (a + b)).collect()
 }

@@ -8,6 +8,7 @@ use nalgebra::{Rotation2, Vector2};
 use serde::Deserialize;
 
 use crate::bem::NewtonSettings;
+use crate::linalg::SolverKind;
 use crate::mechanism::{JointAngle, Mechanism};
 use crate::model::System;
 use crate::model::angle::AugmentedAngle;
@@ -93,6 +94,8 @@ pub struct TimeSpec {
 pub struct NewtonSpec {
     pub tolerance: Option<f64>,
     pub max_iterations: Option<usize>,
+    /// `auto` (default), `dense` or `sparse`.
+    pub solver: Option<String>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -618,6 +621,19 @@ pub fn build(
             return Err(check.err("newton.max_iterations", "expected at least 1"));
         }
         newton.max_iterations = it;
+    }
+    if let Some(kind) = &spec.newton.solver {
+        newton.solver = match kind.as_str() {
+            "auto" => SolverKind::Auto,
+            "dense" => SolverKind::Dense,
+            "sparse" => SolverKind::Sparse,
+            other => {
+                return Err(check.err(
+                    "newton.solver",
+                    format!("unknown solver `{other}` (known: auto, dense, sparse)"),
+                ));
+            }
+        };
     }
 
     // Names.

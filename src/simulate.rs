@@ -65,6 +65,8 @@ pub struct Trajectory {
     pub saturated: Vec<Vec<bool>>,
     /// Newton iterations of the step ending at t_n (0 at the start).
     pub iterations: Vec<usize>,
+    /// Matrix factorisations of the step ending at t_n (0 at the start).
+    pub factorisations: Vec<usize>,
     /// max |Φ(q_n)|.
     pub constraint_violation: Vec<f64>,
 }
@@ -136,6 +138,7 @@ pub fn simulate(
     traj.v.push(v0);
     traj.lambda.push(vec![0.0; m]);
     traj.iterations.push(0);
+    traj.factorisations.push(0);
 
     for n in 0..grid.steps {
         let (q0, v0) = (&traj.q[n], &traj.v[n]);
@@ -146,12 +149,20 @@ pub fn simulate(
             q: q0,
             v: v0,
         };
-        // Extrapolate Δq from the previous step; at the start use Δt v_0.
-        let guess: Vec<f64> = if n > 0 {
-            let qp = &traj.q[n - 1];
-            (0..q0.len()).map(|i| 2.0 * q0[i] - qp[i]).collect()
-        } else {
-            (0..q0.len()).map(|i| q0[i] + grid.dt * v0[i]).collect()
+        // Extrapolate q_{n+1} quadratically from the last three states (linearly from two,
+        // by Δt v_0 at the start): a better guess saves Newton iterations.
+        let guess: Vec<f64> = match n {
+            0 => (0..q0.len()).map(|i| q0[i] + grid.dt * v0[i]).collect(),
+            1 => {
+                let qp = &traj.q[n - 1];
+                (0..q0.len()).map(|i| 2.0 * q0[i] - qp[i]).collect()
+            }
+            _ => {
+                let (qp, qpp) = (&traj.q[n - 1], &traj.q[n - 2]);
+                (0..q0.len())
+                    .map(|i| 3.0 * (q0[i] - qp[i]) + qpp[i])
+                    .collect()
+            }
         };
         let mu_guess = traj
             .torques
@@ -181,6 +192,7 @@ pub fn simulate(
         traj.constraint_violation
             .push(max_abs(&system.constraint_values(&solution.q)));
         traj.iterations.push(solution.iterations);
+        traj.factorisations.push(solution.factorisations);
         if n == 0 {
             traj.lambda[0] = solution.lambda.clone();
         }

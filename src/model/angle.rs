@@ -15,7 +15,7 @@
 
 use super::Constraint;
 use crate::linalg::Sink;
-use crate::quadratic::{Quadratic, midpoint};
+use crate::quadratic::{Mid, Quadratic};
 
 /// sin h / h, with its limit 1 at h = 0.
 pub fn sinc(h: f64) -> f64 {
@@ -86,7 +86,7 @@ impl Constraint for AugmentedAngle {
     }
 
     fn discrete_jacobian(&self, q0: &[f64], q1: &[f64], sink: &mut dyn Sink) {
-        let qm = midpoint(q0, q1);
+        let qm = Mid(q0, q1);
         let (t0, t1) = (q0[self.theta], q1[self.theta]);
         let (s_bar, c_bar) = (0.5 * (t0.sin() + t1.sin()), 0.5 * (t0.cos() + t1.cos()));
         let a_bar = 0.5 * (self.a.value(q0) + self.a.value(q1));
@@ -107,7 +107,7 @@ impl Constraint for AugmentedAngle {
         sink: &mut dyn Sink,
     ) {
         let l = lambda[0];
-        let qm = midpoint(q0, q1);
+        let qm = Mid(q0, q1);
         let th = self.theta;
         let (t0, t1) = (q0[th], q1[th]);
         let (s1, c1) = t1.sin_cos();

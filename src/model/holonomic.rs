@@ -6,7 +6,7 @@
 
 use super::Constraint;
 use crate::linalg::Sink;
-use crate::quadratic::{Quadratic, midpoint};
+use crate::quadratic::{Mid, Quadratic};
 
 /// A vector of quadratic constraint functions Φ_k(q) = 0.
 #[derive(Debug, Clone)]
@@ -37,7 +37,9 @@ impl Constraint for QuadraticConstraint {
     }
 
     fn discrete_jacobian(&self, q0: &[f64], q1: &[f64], sink: &mut dyn Sink) {
-        self.jacobian(&midpoint(q0, q1), sink);
+        for (row, f) in self.functions.iter().enumerate() {
+            f.add_gradient_row(&Mid(q0, q1), 1.0, row, sink);
+        }
     }
 
     /// ∂/∂q_{n+1} [∇Φ(q_{n+1/2})ᵀ λ] = ½ Σ_k λ_k ∇²Φ_k.

@@ -2,7 +2,7 @@
 
 use super::Potential;
 use crate::linalg::Sink;
-use crate::quadratic::{Quadratic, midpoint};
+use crate::quadratic::{Mid, Quadratic};
 
 /// A potential that is at most quadratic in q (gravity, springs between coordinates,
 /// zero-length springs). Its discrete gradient is ∇V(q_{n+1/2}) (Sec. 3.2).
@@ -37,7 +37,7 @@ impl Potential for QuadraticPotential {
     }
 
     fn add_discrete_gradient(&self, q0: &[f64], q1: &[f64], out: &mut [f64]) {
-        self.energy.add_gradient(&midpoint(q0, q1), 1.0, out);
+        self.energy.add_gradient(&Mid(q0, q1), 1.0, out);
     }
 
     fn add_discrete_gradient_derivative(&self, _q0: &[f64], _q1: &[f64], sink: &mut dyn Sink) {
@@ -101,7 +101,7 @@ impl Potential for PointSpring {
 
     fn add_discrete_gradient(&self, q0: &[f64], q1: &[f64], out: &mut [f64]) {
         let sigma = self.sigma(self.length(q0), self.length(q1));
-        self.square.add_gradient(&midpoint(q0, q1), sigma, out);
+        self.square.add_gradient(&Mid(q0, q1), sigma, out);
     }
 
     fn add_discrete_gradient_derivative(&self, q0: &[f64], q1: &[f64], sink: &mut dyn Sink) {
@@ -112,7 +112,7 @@ impl Potential for PointSpring {
             let w = self.k * self.rest / ((r0 + r1) * (r0 + r1) * 2.0 * r1);
             let n = q0.len();
             let (mut gm, mut g1) = (vec![0.0; n], vec![0.0; n]);
-            self.square.add_gradient(&midpoint(q0, q1), 1.0, &mut gm);
+            self.square.add_gradient(&Mid(q0, q1), 1.0, &mut gm);
             self.square.add_gradient(q1, 1.0, &mut g1);
             let support: Vec<usize> = {
                 let mut s: Vec<usize> = self.square.support().collect();
