@@ -209,8 +209,9 @@ pub fn model_lines(s: &Scenario) -> Vec<String> {
         out.push(format!("           {d}"));
     }
     out.push(format!(
-        "model      {} bodies, {} particles, {} augmented angles, {} actuators, {} servo equations; {} coordinates, {} constraints",
+        "model      {} planar bodies, {} spatial bodies, {} particles, {} augmented angles, {} actuators, {} servo equations; {} coordinates, {} constraints",
         m.bodies.len(),
+        m.spatial.len(),
         m.particles.len(),
         m.angles.len(),
         m.system.actuators.len(),

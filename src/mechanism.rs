@@ -3,6 +3,7 @@
 
 use crate::model::System;
 use crate::model::body::PlanarBody;
+use crate::model::body3::SpatialBody;
 use crate::model::particle::Particle;
 
 /// An augmented joint angle Θ and the joint it belongs to.
@@ -18,6 +19,8 @@ pub struct Mechanism {
     pub system: System,
     pub bodies: Vec<PlanarBody>,
     pub particles: Vec<Particle>,
+    /// Spatial director bodies.
+    pub spatial: Vec<SpatialBody>,
     pub angles: Vec<JointAngle>,
     pub q0: Vec<f64>,
     pub v0: Vec<f64>,
@@ -39,6 +42,11 @@ impl Mechanism {
         for p in &self.particles {
             cols.extend(p.coordinate_names());
         }
+        for b in &self.spatial {
+            for c in ["x", "y", "z", "d3x", "d3y", "d3z"] {
+                cols.push(format!("{}.{c}", b.name));
+            }
+        }
         cols
     }
 
@@ -52,7 +60,19 @@ impl Mechanism {
         for p in &self.particles {
             row.extend_from_slice(&q[p.offset..p.offset + p.dim]);
         }
+        for b in &self.spatial {
+            row.extend(b.centre(q).iter());
+            row.extend(b.director_value(q, 2).iter());
+        }
         row
+    }
+
+    /// Total angular momentum of the spatial bodies about the origin.
+    pub fn spatial_angular_momentum(&self, q: &[f64], v: &[f64]) -> nalgebra::Vector3<f64> {
+        self.spatial
+            .iter()
+            .map(|b| b.angular_momentum(q, v))
+            .fold(nalgebra::Vector3::zeros(), |a, b| a + b)
     }
 
     /// World polylines of every body at q, tagged with the body's index, for pictures.

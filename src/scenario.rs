@@ -4,7 +4,7 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use nalgebra::{Rotation2, Vector2};
+use nalgebra::{Rotation2, Rotation3, Vector2, Vector3};
 use serde::Deserialize;
 
 use crate::bem::NewtonSettings;
@@ -13,10 +13,12 @@ use crate::mechanism::{JointAngle, Mechanism};
 use crate::model::System;
 use crate::model::angle::AugmentedAngle;
 use crate::model::body::{PlanarBody, PlanarPose};
+use crate::model::body3::{SpatialBody, SpatialPose, euler_from_inertia};
 use crate::model::damper::ViscousDamper;
 use crate::model::friction::{FrictionLaw, JointFriction};
 use crate::model::gravity::gravity;
 use crate::model::input::{PrescribedForce, TimeFunction};
+use crate::model::joint3::{revolute_axis, spherical};
 use crate::model::particle::Particle;
 use crate::model::revolute::revolute;
 use crate::model::servo::{Actuator, PointServo};
@@ -50,6 +52,10 @@ pub struct ScenarioFile {
     pub springs: Vec<SpringSpec>,
     #[serde(default)]
     pub dampers: Vec<DamperSpec>,
+    #[serde(default)]
+    pub spatial_bodies: Vec<SpatialBodySpec>,
+    #[serde(default)]
+    pub spatial_joints: Vec<SpatialJointSpec>,
     #[serde(default)]
     pub servos: Vec<ServoSpec>,
     #[serde(default)]
@@ -209,6 +215,44 @@ pub struct DamperSpec {
     pub coefficient: f64,
     pub a: EndSpec,
     pub b: EndSpec,
+}
+
+/// A spatial rigid body (12 director coordinates).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpatialBodySpec {
+    pub name: String,
+    pub mass: f64,
+    /// Euler tensor values [E1, E2, E3].
+    pub euler: Option<[f64; 3]>,
+    /// Principal moments of inertia [J1, J2, J3] about the centre of mass (instead of `euler`).
+    pub inertia: Option<[f64; 3]>,
+    pub position: [f64; 3],
+    /// Rotation vector [rad] taking the world axes to the directors.
+    pub rotation: Option<[f64; 3]>,
+    pub velocity: Option<[f64; 3]>,
+    /// Angular velocity, world components [rad/s].
+    pub omega: Option<[f64; 3]>,
+}
+
+/// A joint between spatial bodies (or a spatial body and the ground).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpatialJointSpec {
+    pub name: String,
+    /// `spherical` or `revolute`.
+    #[serde(rename = "type")]
+    pub kind: String,
+    pub parent: String,
+    #[serde(default)]
+    pub parent_point: [f64; 3],
+    pub child: String,
+    #[serde(default)]
+    pub child_point: [f64; 3],
+    /// Revolute: the axis, body-fixed on the parent (world on the ground).
+    pub parent_axis: Option<[f64; 3]>,
+    /// Revolute: the axis, body-fixed on the child.
+    pub child_axis: Option<[f64; 3]>,
 }
 
 /// A servo constraint: a body point (or a particle) follows a path.
@@ -648,6 +692,16 @@ pub fn build(
                 .map(|p| (p.name.as_str(), "particles")),
         )
         .chain(spec.joints.iter().map(|j| (j.name.as_str(), "joints")))
+        .chain(
+            spec.spatial_bodies
+                .iter()
+                .map(|b| (b.name.as_str(), "spatial_bodies")),
+        )
+        .chain(
+            spec.spatial_joints
+                .iter()
+                .map(|j| (j.name.as_str(), "spatial_joints")),
+        )
         .chain(spec.springs.iter().map(|s| (s.name.as_str(), "springs")))
         .chain(spec.dampers.iter().map(|d| (d.name.as_str(), "dampers")))
         .chain(spec.servos.iter().map(|d| (d.name.as_str(), "servos")))
@@ -741,6 +795,57 @@ pub fn build(
         };
         sys.add_coordinates(&particle.masses(), particle.coordinate_names());
         mech.particles.push(particle);
+    }
+
+    // Spatial bodies.
+    for b in &spec.spatial_bodies {
+        let key = |k: &str| format!("spatial_bodies[{}].{k}", b.name);
+        let mass = check.positive(&key("mass"), b.mass)?;
+        let euler = match (b.euler, b.inertia) {
+            (Some(e), None) => {
+                for x in e {
+                    check.positive(&key("euler"), x)?;
+                }
+                e
+            }
+            (None, Some(j)) => {
+                for x in j {
+                    check.positive(&key("inertia"), x)?;
+                }
+                let e = euler_from_inertia(j);
+                if e.iter().any(|x| *x < 0.0) {
+                    return Err(check.err(
+                        key("inertia"),
+                        format!("{j:?} violates the triangle inequalities J_i ≤ J_j + J_k of a real body"),
+                    ));
+                }
+                e
+            }
+            _ => {
+                return Err(check.err(
+                    key("euler"),
+                    "give exactly one of `euler = [E1, E2, E3]` and `inertia = [J1, J2, J3]`",
+                ));
+            }
+        };
+        for (k, v) in [
+            ("position", Some(b.position)),
+            ("rotation", b.rotation),
+            ("velocity", b.velocity),
+            ("omega", b.omega),
+        ] {
+            if let Some(v) = v {
+                check.finite_all(&key(k), &v)?;
+            }
+        }
+        let body = SpatialBody {
+            name: b.name.clone(),
+            offset: sys.dim(),
+            mass,
+            euler,
+        };
+        sys.add_coordinates(&body.masses(), body.coordinate_names());
+        mech.spatial.push(body);
     }
 
     let body_index: HashMap<&str, usize> = spec
@@ -946,6 +1051,21 @@ pub fn build(
             v0[o..o + part.dim].copy_from_slice(v);
         }
     }
+    for (body, b) in mech.spatial.iter().zip(&spec.spatial_bodies) {
+        let v3 = |x: Option<[f64; 3]>| {
+            let x = x.unwrap_or([0.0; 3]);
+            Vector3::new(x[0], x[1], x[2])
+        };
+        let pose = SpatialPose {
+            position: v3(Some(b.position)),
+            rotation: Rotation3::new(v3(b.rotation)),
+            velocity: v3(b.velocity),
+            omega: v3(b.omega),
+        };
+        let (q, v) = body.state(&pose);
+        q0[body.offset..body.offset + 12].copy_from_slice(&q);
+        v0[body.offset..body.offset + 12].copy_from_slice(&v);
+    }
 
     // Constraints: rigidity, joints, augmented angles.
     for body in &mech.bodies {
@@ -1032,21 +1152,144 @@ pub fn build(
         }
     }
 
+    // Spatial bodies and joints.
+    for body in &mech.spatial {
+        sys.constraints.push(Box::new(body.internal_constraints()));
+    }
+    let spatial_index: HashMap<&str, usize> = spec
+        .spatial_bodies
+        .iter()
+        .enumerate()
+        .map(|(i, b)| (b.name.as_str(), i))
+        .collect();
+    for j in &spec.spatial_joints {
+        let key = |k: &str| format!("spatial_joints[{}].{k}", j.name);
+        let lookup = |field: &str, name: &str| -> Result<Option<usize>, ScenarioError> {
+            if name == GROUND {
+                return Ok(None);
+            }
+            spatial_index.get(name).copied().map(Some).ok_or_else(|| {
+                let known: Vec<&str> = spec
+                    .spatial_bodies
+                    .iter()
+                    .map(|b| b.name.as_str())
+                    .collect();
+                check.err(
+                    key(field),
+                    format!(
+                        "no spatial body named `{name}` (known: {}, {GROUND})",
+                        known.join(", ")
+                    ),
+                )
+            })
+        };
+        let parent = lookup("parent", &j.parent)?;
+        let child = lookup("child", &j.child)?.ok_or_else(|| {
+            check.err(
+                key("child"),
+                "the child must be a body; put the ground as `parent`",
+            )
+        })?;
+        if parent == Some(child) {
+            return Err(check.err(key("child"), "a joint needs two different bodies"));
+        }
+        check.finite_all(&key("parent_point"), &j.parent_point)?;
+        check.finite_all(&key("child_point"), &j.child_point)?;
+        let cb = &mech.spatial[child];
+        let (pa, pb): (Vec<Quadratic>, Vec<Quadratic>) = (
+            match parent {
+                None => j
+                    .parent_point
+                    .iter()
+                    .map(|&x| Quadratic::constant(x))
+                    .collect(),
+                Some(p) => mech.spatial[p].point(j.parent_point).to_vec(),
+            },
+            cb.point(j.child_point).to_vec(),
+        );
+        match j.kind.as_str() {
+            "spherical" => {
+                for (k, present) in [
+                    ("parent_axis", j.parent_axis.is_some()),
+                    ("child_axis", j.child_axis.is_some()),
+                ] {
+                    if present {
+                        return Err(check.err(key(k), "a spherical joint has no axis"));
+                    }
+                }
+                sys.constraints.push(Box::new(spherical(&j.name, &pa, &pb)));
+            }
+            "revolute" => {
+                let axis = |k: &str, a: Option<[f64; 3]>| -> Result<Vector3<f64>, ScenarioError> {
+                    let a = a.ok_or_else(|| {
+                        check.err(
+                            key(k),
+                            "missing: a revolute joint needs its axis on both sides",
+                        )
+                    })?;
+                    check.finite_all(&key(k), &a)?;
+                    let v = Vector3::new(a[0], a[1], a[2]);
+                    if v.norm() == 0.0 {
+                        return Err(check.err(key(k), "the axis must not be zero"));
+                    }
+                    Ok(v.normalize())
+                };
+                let (na, nb) = (
+                    axis("parent_axis", j.parent_axis)?,
+                    axis("child_axis", j.child_axis)?,
+                );
+                // Two body-fixed vectors of the child perpendicular to its axis.
+                let helper = if nb.x.abs() < 0.9 {
+                    Vector3::x()
+                } else {
+                    Vector3::y()
+                };
+                let m1 = nb.cross(&helper).normalize();
+                let m2 = nb.cross(&m1);
+                let axis_a: Vec<Quadratic> = match parent {
+                    None => na.iter().map(|&x| Quadratic::constant(x)).collect(),
+                    Some(p) => mech.spatial[p].vector([na.x, na.y, na.z]).to_vec(),
+                };
+                let (n1, n2) = (cb.vector([m1.x, m1.y, m1.z]), cb.vector([m2.x, m2.y, m2.z]));
+                sys.constraints.push(Box::new(revolute_axis(
+                    &j.name,
+                    &pa,
+                    &pb,
+                    &axis_a,
+                    [&n1, &n2],
+                )));
+            }
+            other => {
+                return Err(check.err(
+                    key("type"),
+                    format!("unknown spatial joint type `{other}` (known: spherical, revolute)"),
+                ));
+            }
+        }
+    }
+
     // Potentials.
     if let Some(g) = &spec.gravity {
-        if g.len() != 2 {
+        if g.len() != 2 && g.len() != 3 {
             return Err(check.err(
                 "gravity",
-                format!("expected [gx, gy], got {} numbers", g.len()),
+                format!("expected [gx, gy] or [gx, gy, gz], got {} numbers", g.len()),
             ));
         }
         check.finite_all("gravity", g)?;
+        let g3 = [g[0], g[1], g.get(2).copied().unwrap_or(0.0)];
         let body_points: Vec<(f64, Vec<Quadratic>)> = mech
             .bodies
             .iter()
             .map(|b| (b.mass, b.point([0.0, 0.0]).to_vec()))
             .chain(mech.particles.iter().map(|p| (p.mass, p.point())))
+            .chain(
+                mech.spatial
+                    .iter()
+                    .map(|b| (b.mass, b.point([0.0; 3]).to_vec())),
+            )
             .collect();
+        let g: &[f64] = &g3;
         sys.potentials.push(Box::new(gravity(
             g,
             body_points.iter().map(|(m, x)| (*m, x.as_slice())),

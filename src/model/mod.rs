@@ -12,11 +12,13 @@
 
 pub mod angle;
 pub mod body;
+pub mod body3;
 pub mod damper;
 pub mod friction;
 pub mod gravity;
 pub mod holonomic;
 pub mod input;
+pub mod joint3;
 pub mod particle;
 pub mod revolute;
 pub mod servo;

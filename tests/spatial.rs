@@ -1,0 +1,185 @@
+//! Spatial director bodies: the directionality identity of every spatial constraint, the
+//! Newton matrix against finite differences, and the heavy symmetric top conserving its
+//! energy and the vertical and axial angular momentum.
+
+mod common;
+
+use common::*;
+use servodyn::bem::{BemStepper, StepStart};
+use servodyn::linalg::DenseMatrix;
+
+/// Two spatial bodies: one on a spherical joint to the ground, one on a revolute joint to it.
+const SPATIAL: &str = r#"
+gravity = [0.0, 0.0, -9.81]
+[time]
+dt = 0.01
+end = 1.0
+[[spatial_bodies]]
+name = "a"
+mass = 2.0
+euler = [0.1, 0.2, 0.3]
+position = [0.0, 0.0, -0.5]
+[[spatial_bodies]]
+name = "b"
+mass = 1.0
+inertia = [0.02, 0.03, 0.04]
+position = [0.0, 0.0, -1.5]
+[[spatial_joints]]
+name = "ball"
+type = "spherical"
+parent = "ground"
+child = "a"
+child_point = [0.0, 0.0, 0.5]
+[[spatial_joints]]
+name = "hinge"
+type = "revolute"
+parent = "a"
+parent_point = [0.0, 0.0, -0.5]
+child = "b"
+child_point = [0.0, 0.0, 0.5]
+parent_axis = [1.0, 0.0, 0.0]
+child_axis = [1.0, 0.0, 0.0]
+"#;
+
+#[test]
+fn every_spatial_constraint_satisfies_the_directionality_identity() {
+    let s = from_text(SPATIAL);
+    let sys = &s.mechanism.system;
+    assert_eq!(sys.constraint_count(), 6 + 6 + 3 + 5);
+    let n = sys.dim();
+    let mut rng = Rng::new(51);
+    for c in &sys.constraints {
+        for _ in 0..300 {
+            let (q0, q1) = (rng.vector(n, -2.0, 2.0), rng.vector(n, -2.0, 2.0));
+            let g = discrete_jacobian(c.as_ref(), &q0, &q1);
+            let dq: Vec<f64> = q1.iter().zip(&q0).map(|(a, b)| a - b).collect();
+            let lhs = g.mul_vec(&dq);
+            let (p0, p1) = (value(c.as_ref(), &q0), value(c.as_ref(), &q1));
+            for k in 0..c.rows() {
+                let scale = 1.0 + p0[k].abs() + p1[k].abs();
+                assert!(
+                    (lhs[k] - (p1[k] - p0[k])).abs() <= 1e-14 * scale,
+                    "{} row {k}",
+                    c.name()
+                );
+            }
+            // At q0 = q1 the discrete Jacobian is the Jacobian, and that matches differences.
+            let (gd, gc) = (
+                discrete_jacobian(c.as_ref(), &q0, &q0),
+                jacobian(c.as_ref(), &q0),
+            );
+            assert_eq!(gd.data, gc.data);
+        }
+        let q = rng.vector(n, -2.0, 2.0);
+        let g = jacobian(c.as_ref(), &q);
+        for j in 0..n {
+            let (mut qp, mut qm) = (q.clone(), q.clone());
+            qp[j] += 1e-6;
+            qm[j] -= 1e-6;
+            let (vp, vm) = (value(c.as_ref(), &qp), value(c.as_ref(), &qm));
+            for i in 0..c.rows() {
+                let fd = (vp[i] - vm[i]) / 2e-6;
+                assert!(
+                    (fd - g.get(i, j)).abs() <= 1e-7 * (1.0 + fd.abs()),
+                    "{}",
+                    c.name()
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn spatial_newton_matrix_matches_finite_differences() {
+    let s = from_text(SPATIAL);
+    let sys = &s.mechanism.system;
+    let (n, m) = (sys.dim(), sys.constraint_count());
+    let stepper = BemStepper::new(sys, s.newton);
+    let mut rng = Rng::new(52);
+    for _ in 0..10 {
+        let q0 = rng.vector(n, -2.0, 2.0);
+        let v0 = rng.vector(n, -1.0, 1.0);
+        let mut x: Vec<f64> = q0.iter().map(|q| q + rng.uniform(-0.3, 0.3)).collect();
+        x.extend(rng.vector(m, -3.0, 3.0));
+        let start = StepStart {
+            step: 1,
+            t: 0.0,
+            dt: 0.1,
+            q: &q0,
+            v: &v0,
+        };
+        let mut a = DenseMatrix::zeros(n + m, n + m);
+        stepper.assemble_matrix(&start, &x, &mut a);
+        let scale = a.data.iter().fold(1.0_f64, |s, v| s.max(v.abs()));
+        for j in 0..n + m {
+            let (mut xp, mut xm) = (x.clone(), x.clone());
+            xp[j] += 1e-6;
+            xm[j] -= 1e-6;
+            let (rp, rm) = (stepper.residual(&start, &xp), stepper.residual(&start, &xm));
+            for i in 0..n + m {
+                let fd = (rp[i] - rm[i]) / 2e-6;
+                assert!((a.get(i, j) - fd).abs() <= 1e-7 * scale, "({i}, {j})");
+            }
+        }
+    }
+}
+
+/// Max relative drifts of H, L_z and the axial momentum E1 (d2·ḋ1 − d1·ḋ2) of the top.
+fn top_drifts(dt: f64) -> (f64, f64, f64, usize) {
+    let s = shipped("heavy_top.toml", &[&format!("time.dt={dt}")]);
+    let traj = run(&s);
+    let m = &s.mechanism;
+    let top = &m.spatial[0];
+    assert_eq!(top.euler[0], top.euler[1], "a symmetric top");
+    let e1 = top.euler[0];
+    let axial = |q: &[f64], v: &[f64]| {
+        let (d1, d2) = (top.director_value(q, 0), top.director_value(q, 1));
+        let (v1, v2) = (top.director_value(v, 0), top.director_value(v, 1));
+        e1 * (d2.dot(&v1) - d1.dot(&v2))
+    };
+    let (h0, lz0, la0) = (
+        traj.energy[0].hamiltonian(),
+        m.spatial_angular_momentum(&traj.q[0], &traj.v[0]).z,
+        axial(&traj.q[0], &traj.v[0]),
+    );
+    let (mut dh, mut dlz, mut dla) = (0.0_f64, 0.0_f64, 0.0_f64);
+    for (k, (q, v)) in traj.q.iter().zip(&traj.v).enumerate() {
+        dh = dh.max((traj.energy[k].hamiltonian() - h0).abs());
+        dlz = dlz.max((m.spatial_angular_momentum(q, v).z - lz0).abs());
+        dla = dla.max((axial(q, v) - la0).abs());
+    }
+    assert!(traj.max_constraint_violation() <= 1e-10);
+    let d3 = |q: &[f64]| top.director_value(q, 2);
+    let turned = traj.q.iter().map(|q| d3(q).x.abs()).fold(0.0, f64::max);
+    assert!(turned > 0.1, "the axis precesses ({turned})");
+    (
+        dh / h0.abs(),
+        dlz / lz0.abs(),
+        dla / la0.abs(),
+        traj.len() - 1,
+    )
+}
+
+/// Energy and the vertical angular momentum are conserved to round-off (the vertical rotation
+/// acts linearly on q and leaves every constraint function invariant). The axial momentum is
+/// conserved only to O(Δt²): the body-frame rotation mixing d1 and d2 leaves the constraint
+/// set invariant but not its single functions, which the mid-point Jacobian would need.
+#[test]
+fn the_heavy_top_conserves_energy_and_vertical_momentum() {
+    let (dh, dlz, dla, steps) = top_drifts(1e-3);
+    eprintln!(
+        "heavy top, Δt = 1e-3 s, {steps} steps: relative drift of H {dh:.2e}, L_z {dlz:.2e}, axial {dla:.2e}"
+    );
+    assert_eq!(steps, 10_000);
+    assert!(dh <= 1e-10, "H drifts by {dh}");
+    assert!(dlz <= 1e-10, "L_z drifts by {dlz}");
+    let (_, _, dla_half, _) = top_drifts(5e-4);
+    let ratio = dla / dla_half;
+    eprintln!(
+        "axial momentum drift {dla:.3e} at Δt = 1e-3, {dla_half:.3e} at 5e-4: ratio {ratio:.2}"
+    );
+    assert!(
+        (3.5..=4.5).contains(&ratio),
+        "the axial drift is second order in Δt"
+    );
+}
