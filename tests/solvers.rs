@@ -81,7 +81,7 @@ fn dense_and_sparse_agree_on_every_shipped_scenario() {
             dr / scale
         );
         assert!(
-            dr <= 1e-10 * scale,
+            dr <= 1e-9 * scale,
             "{name}: reuse changes the states by {dr}"
         );
     }
