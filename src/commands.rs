@@ -230,20 +230,112 @@ pub fn model_lines(s: &Scenario) -> Vec<String> {
     out
 }
 
-/// `servodyn run`.
-pub fn run(path: &Path, out: &Path, set: &[String], limits: &[String]) -> Result<(), Failure> {
-    let done = load_and_run(path, &with_torque_limits(path, set, limits)?)?;
-    let files = done.files()?;
-    write(out, &files)?;
-    for line in model_lines(&done.scenario)
-        .into_iter()
-        .chain(done.summary().lines())
-    {
-        println!("{line}");
+/// How a command treats its output directory and the terminal.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct OutputOptions {
+    /// Write into an output directory that already holds files.
+    pub force: bool,
+    /// Print errors only.
+    pub quiet: bool,
+}
+
+/// Refuses an output directory that already holds files, unless forced.
+pub fn check_output_dir(out: &Path, opts: OutputOptions) -> Result<(), Failure> {
+    let occupied =
+        out.is_file() || std::fs::read_dir(out).is_ok_and(|mut entries| entries.next().is_some());
+    if occupied && !opts.force {
+        return Err(Failure::Output(format!(
+            "{} already exists and is not empty: choose another --out, or give --force to write over it",
+            out.display()
+        )));
     }
-    let names: Vec<&str> = files.iter().map(|f| f.0.as_str()).collect();
-    println!("wrote      {} in {}", names.join(", "), out.display());
     Ok(())
+}
+
+/// `servodyn run`. A run that fails part-way writes what it computed, flagged as partial in
+/// `PARTIAL.txt` and in the summary, and still exits with the run's failure.
+pub fn run(
+    path: &Path,
+    out: &Path,
+    set: &[String],
+    limits: &[String],
+    opts: OutputOptions,
+) -> Result<(), Failure> {
+    check_output_dir(out, opts)?;
+    let scenario = scenario::load(path, &with_torque_limits(path, set, limits)?)
+        .map_err(|e| Failure::Input(e.to_string()))?;
+    let m = &scenario.mechanism;
+    // A progress bar for runs that last longer than a second.
+    let bar = indicatif::ProgressBar::hidden();
+    bar.set_length(scenario.grid.steps as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:40} step {pos}/{len}, {elapsed}, about {eta} to go",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let started = std::time::Instant::now();
+    let result = crate::simulate::simulate_observed(
+        &m.system,
+        m.q0.clone(),
+        m.v0.clone(),
+        scenario.grid,
+        scenario.newton,
+        &mut |n| {
+            if bar.is_hidden() && !opts.quiet && started.elapsed().as_secs_f64() > 1.0 {
+                bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+            }
+            bar.set_position(n as u64);
+        },
+    );
+    bar.finish_and_clear();
+    let (trajectory, failure) = match result {
+        Ok(t) => (t, None),
+        Err(e) => {
+            let mut msg = format!("{}: {}", scenario.file, e.error);
+            if !m.system.servos.is_empty() {
+                msg.push_str(
+                    "\nthe servo path may leave the mechanism's workspace or drive it into a singular configuration (check the path's points and times)",
+                );
+            }
+            (*e.partial, Some(msg))
+        }
+    };
+    let done = Completed {
+        scenario,
+        trajectory,
+    };
+    let mut files = done.files()?;
+    if let Some(msg) = &failure {
+        files.push((
+            "PARTIAL.txt".to_string(),
+            format!("partial results: the run stopped early\n{msg}\n").into_bytes(),
+        ));
+    }
+    write(out, &files)?;
+    if !opts.quiet {
+        for line in model_lines(&done.scenario)
+            .into_iter()
+            .chain(done.summary().lines())
+        {
+            println!("{line}");
+        }
+        if failure.is_some() {
+            println!(
+                "partial    the run stopped at t = {:.6} s: these are the results up to there (see PARTIAL.txt)",
+                done.trajectory.energy.last().map_or(0.0, |e| e.t)
+            );
+        }
+        let names: Vec<&str> = files.iter().map(|f| f.0.as_str()).collect();
+        println!("wrote      {} in {}", names.join(", "), out.display());
+    }
+    match failure {
+        Some(msg) => Err(Failure::Run(format!(
+            "{msg}\npartial results up to the failure were written to {}",
+            out.display()
+        ))),
+        None => Ok(()),
+    }
 }
 
 /// The `--set` overrides that give every augmented joint the viscous friction `d`.
@@ -579,7 +671,13 @@ pub struct CompareOptions {
 
 /// `servodyn compare`: one run per setting, figures and a summary table; with torque limits,
 /// each setting also without them.
-pub fn compare(path: &Path, out: &Path, opts: &CompareOptions) -> Result<(), Failure> {
+pub fn compare(
+    path: &Path,
+    out: &Path,
+    opts: &CompareOptions,
+    output: OutputOptions,
+) -> Result<(), Failure> {
+    check_output_dir(out, output)?;
     let set = with_torque_limits(path, &opts.set, &opts.limits)?;
     let mut settings = comparison_settings(path, &set, &opts.damping, &opts.sweeps)?;
     let base = scenario::load(path, &set).map_err(|e| Failure::Input(e.to_string()))?;
@@ -625,6 +723,9 @@ pub fn compare(path: &Path, out: &Path, opts: &CompareOptions) -> Result<(), Fai
     csv[0].1 = relabel_settings(&csv[0].1, &labels);
     write(out, &csv)?;
     pool.install(|| draw_comparison(out, &name, &runs, &dirs))?;
+    if output.quiet {
+        return Ok(());
+    }
     for line in model_lines(&runs[0].1.scenario) {
         println!("{line}");
     }
@@ -833,7 +934,14 @@ pub fn replay_scenario(scn: &mut Scenario, torques: Vec<Vec<f64>>) -> Result<Rep
 
 /// `servodyn replay`: the scenario's mechanism driven by a torque table, without servo
 /// constraints; reports how far the servo points stray from their paths.
-pub fn replay(path: &Path, torques: &Path, out: &Path, set: &[String]) -> Result<(), Failure> {
+pub fn replay(
+    path: &Path,
+    torques: &Path,
+    out: &Path,
+    set: &[String],
+    output: OutputOptions,
+) -> Result<(), Failure> {
+    check_output_dir(out, output)?;
     let mut scn = scenario::load(path, set).map_err(|e| Failure::Input(e.to_string()))?;
     if scn.mechanism.system.actuators.is_empty() {
         return Err(Failure::Input(format!(
@@ -850,6 +958,9 @@ pub fn replay(path: &Path, torques: &Path, out: &Path, set: &[String]) -> Result
     ])?;
     write(out, &files)?;
     let summary = Summary::of(m, &r.servos, &r.trajectory, scn.grid.dt);
+    if output.quiet {
+        return Ok(());
+    }
     for line in model_lines(&scn).into_iter().chain(summary.lines()) {
         println!("{line}");
     }

@@ -30,11 +30,18 @@ servodyn run trajectories/pendulum.toml --out out/free --set joints.hinge.fricti
 servodyn figures\n\n\
 Exit codes: 0 success, 2 usage error, 3 invalid scenario, override or torque file (the message \
 names the file and the key or line), 4 the run failed (Newton did not converge: the message gives \
-step, time and residual), 5 results could not be written."
+step, time and residual; `run` writes the results up to there, flagged in PARTIAL.txt), 5 results \
+could not be written (e.g. the output directory holds files and --force was not given)."
 )]
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Write into an output directory that already holds files (by default it is refused).
+    #[arg(long, global = true)]
+    force: bool,
+    /// Print errors only: no summary, no progress bar.
+    #[arg(long, short, global = true)]
+    quiet: bool,
 }
 
 #[derive(Subcommand)]
@@ -49,8 +56,9 @@ error NAME.error = |y - s| [m];\n\
 - torques.csv (servo scenarios): t = the step mid-point t_{n+1/2}, one column per actuator \
 [N m]; the torque of a step is constant over the step.\n\n\
 Prints a summary: Newton iterations, energy residual, constraint and servo errors, peak and RMS \
-torque per actuator, input work, dissipated energy, final joint angles. Files are written only \
-when the run succeeds, each through a temporary file that is renamed into place.\n\n\
+torque per actuator, input work, dissipated energy, final joint angles. Every file is written \
+through a temporary file that is renamed into place. A run that fails part-way writes its \
+results up to the failure and PARTIAL.txt with the error, and exits with code 4.\n\n\
 Torque limits (scenario key `limit` of an actuator, or --torque-limit): each step keeps the \
 mechanism's equations exact and the torques within their limits, and follows the servo path as \
 closely as the limits allow (least squares, weighted by the servo's `weight`). torques.csv then \
@@ -243,6 +251,10 @@ fn bench(
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let opts = commands::OutputOptions {
+        force: cli.force,
+        quiet: cli.quiet,
+    };
     // The Newton systems are small: threads pay off across the settings of a comparison,
     // not inside one factorisation.
     faer::set_global_parallelism(faer::Par::Seq);
@@ -252,7 +264,7 @@ fn main() -> ExitCode {
             out,
             set,
             torque_limit,
-        } => commands::run(&scenario, &out, &set, &torque_limit),
+        } => commands::run(&scenario, &out, &set, &torque_limit, opts),
         Command::Compare {
             scenario,
             damping,
@@ -271,13 +283,14 @@ fn main() -> ExitCode {
                 limits: torque_limit,
                 jobs,
             },
+            opts,
         ),
         Command::Replay {
             scenario,
             torques,
             out,
             set,
-        } => commands::replay(&scenario, &torques, &out, &set),
+        } => commands::replay(&scenario, &torques, &out, &set, opts),
         Command::Bench {
             sizes,
             servo,
@@ -295,9 +308,6 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
-            if matches!(e, Failure::Run(_)) {
-                eprintln!("no results were written");
-            }
             ExitCode::from(e.exit_code())
         }
     }

@@ -123,6 +123,18 @@ pub fn simulate(
     grid: TimeGrid,
     settings: NewtonSettings,
 ) -> Result<Trajectory, RunError> {
+    simulate_observed(system, q0, v0, grid, settings, &mut |_| {})
+}
+
+/// [`simulate`], calling `after_step(n)` after each completed step n (for progress reports).
+pub fn simulate_observed(
+    system: &System,
+    q0: Vec<f64>,
+    v0: Vec<f64>,
+    grid: TimeGrid,
+    settings: NewtonSettings,
+    after_step: &mut dyn FnMut(usize),
+) -> Result<Trajectory, RunError> {
     let mut stepper = BemStepper::new(system, settings);
     let mut traj = Trajectory::default();
     let m = system.constraint_count();
@@ -199,6 +211,7 @@ pub fn simulate(
         traj.q.push(solution.q);
         traj.v.push(solution.v);
         traj.lambda.push(solution.lambda);
+        after_step(n + 1);
     }
     Ok(traj)
 }

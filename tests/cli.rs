@@ -127,7 +127,7 @@ fn edit(from: &str, to: &str) -> String {
 }
 
 /// Runs every case and checks: its exit code, a message naming the file and each expected
-/// fragment, no panic, and no output directory.
+/// fragment, no panic, and no output directory (for failed runs: partial results flagged).
 fn check_bad_cases(cases: Vec<Bad>) {
     for case in cases {
         let dir = scratch(case.name);
@@ -162,11 +162,26 @@ fn check_bad_cases(cases: Vec<Bad>) {
             case.name,
             o.stderr
         );
-        assert!(
-            !dir.join("out").exists(),
-            "{}: output directory was created",
-            case.name
-        );
+        if case.code == 4 {
+            // A run that fails part-way leaves its results up to there, flagged as partial.
+            assert!(
+                dir.join("out/PARTIAL.txt").exists(),
+                "{}: no PARTIAL.txt",
+                case.name
+            );
+            assert!(
+                o.stderr.contains("partial results"),
+                "{}: {}",
+                case.name,
+                o.stderr
+            );
+        } else {
+            assert!(
+                !dir.join("out").exists(),
+                "{}: output directory was created",
+                case.name
+            );
+        }
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
@@ -817,4 +832,66 @@ fn bad_sweeps_fail_clearly() {
         }
         assert!(!dir.join("summary.csv").exists(), "{name}: output written");
     }
+}
+
+#[test]
+fn a_failed_run_writes_partial_results_flagged_as_partial() {
+    let dir = scratch("partial");
+    let o = run_with(
+        &dir,
+        &manifest_path("trajectories/three_bar.toml"),
+        &["--set", "servos.com3.path.to=[30.0, 0.0]"],
+    );
+    assert_eq!(o.code, 4, "{}", o.stderr);
+    assert!(
+        o.stderr.contains("Newton failed at step 42") && o.stderr.contains("t = 0.84"),
+        "{}",
+        o.stderr
+    );
+    let flag = std::fs::read_to_string(dir.join("out/PARTIAL.txt")).unwrap();
+    assert!(
+        flag.contains("partial") && flag.contains("step 42"),
+        "{flag}"
+    );
+    assert!(
+        o.stdout.contains("partial    the run stopped at t = 0.82"),
+        "{}",
+        o.stdout
+    );
+    let states = std::fs::read_to_string(dir.join("out/states.csv")).unwrap();
+    assert_eq!(states.lines().count(), 1 + 42, "t_0 … t_41");
+    let torques = std::fs::read_to_string(dir.join("out/torques.csv")).unwrap();
+    assert_eq!(torques.lines().count(), 1 + 41);
+}
+
+#[test]
+fn an_occupied_output_directory_is_refused_unless_forced() {
+    let dir = scratch("occupied");
+    let scenario = manifest_path("trajectories/pendulum.toml");
+    assert_eq!(
+        run_with(&dir, &scenario, &["--set", "time.end=0.5"]).code,
+        0
+    );
+    let before = std::fs::read(dir.join("out/states.csv")).unwrap();
+    let o = run_with(&dir, &scenario, &["--set", "time.end=1.0"]);
+    assert_eq!(o.code, 5, "{}", o.stderr);
+    assert!(
+        o.stderr.contains("already exists") && o.stderr.contains("--force"),
+        "{}",
+        o.stderr
+    );
+    assert_eq!(
+        std::fs::read(dir.join("out/states.csv")).unwrap(),
+        before,
+        "nothing was touched"
+    );
+    let o = run_with(
+        &dir,
+        &scenario,
+        &["--set", "time.end=1.0", "--force", "--quiet"],
+    );
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    assert!(o.stdout.is_empty(), "--quiet prints nothing: {}", o.stdout);
+    let after = std::fs::read_to_string(dir.join("out/states.csv")).unwrap();
+    assert_eq!(after.lines().count(), 1 + 101);
 }
