@@ -757,6 +757,16 @@ pub fn build(
             ),
         ));
     }
+    const MAX_STEPS: f64 = 1e8;
+    if (t.end - t.start) / t.dt > MAX_STEPS {
+        return Err(check.err(
+            "time.dt",
+            format!(
+                "{:.3e} steps from time.start to time.end; at most {MAX_STEPS:e} are allowed",
+                (t.end - t.start) / t.dt
+            ),
+        ));
+    }
     let grid = TimeGrid::new(t.start, t.end, t.dt);
     let mut newton = NewtonSettings::default();
     if let Some(tol) = spec.newton.tolerance {
