@@ -32,6 +32,7 @@ pub struct NewtonSettings {
     pub tolerance: f64,
     /// Residual level below which stagnation counts as convergence at round-off.
     pub stagnation_tolerance: f64,
+    /// Newton iterations per step before the step fails.
     pub max_iterations: usize,
     /// Dense or sparse factorisation of the Newton matrix.
     pub solver: SolverKind,
@@ -58,43 +59,60 @@ impl Default for NewtonSettings {
     "Newton failed at step {step} (t = {time:.6} s): {reason} after {iterations} iterations, scaled residual {residual:.3e}"
 )]
 pub struct StepError {
+    /// The step number n + 1 that failed.
     pub step: usize,
+    /// Its end time t_{n+1} [s].
     pub time: f64,
+    /// Newton iterations done.
     pub iterations: usize,
+    /// The scaled residual when it stopped.
     pub residual: f64,
+    /// What went wrong, in words.
     pub reason: String,
 }
 
 /// The converged step.
 #[derive(Debug, Clone)]
 pub struct StepSolution {
+    /// q_{n+1}.
     pub q: Vec<f64>,
+    /// v_{n+1} = 2(q_{n+1} − q_n)/Δt − v_n (eq. 4).
     pub v: Vec<f64>,
+    /// The multipliers λ̄ of the constraints.
     pub lambda: Vec<f64>,
     /// Actuator magnitudes μ of the step (constant over [t_n, t_{n+1}]).
     pub mu: Vec<f64>,
     /// Which actuators sit at a torque limit in this step.
     pub saturated: Vec<bool>,
+    /// Newton iterations used.
     pub iterations: usize,
     /// How many of the iterations assembled and factorised the matrix (chord iterations
     /// reuse the factorisation).
     pub factorisations: usize,
+    /// The scaled residual at convergence.
     pub residual: f64,
 }
 
 /// State at t_n from which a step starts.
 #[derive(Debug, Clone, Copy)]
 pub struct StepStart<'a> {
+    /// The number n + 1 of the step, for messages.
     pub step: usize,
+    /// t_n [s].
     pub t: f64,
+    /// Δt [s].
     pub dt: f64,
+    /// q_n.
     pub q: &'a [f64],
+    /// v_n.
     pub v: &'a [f64],
 }
 
 /// Newton solver for BEM steps of one system.
 pub struct BemStepper<'s> {
+    /// The assembled system.
     pub system: &'s System,
+    /// Tolerances, iteration limit and factorisation.
     pub settings: NewtonSettings,
     pub(crate) solver: Box<dyn LinearSolver + 's>,
     residual_scale: Vec<f64>,
@@ -110,6 +128,7 @@ pub struct BemStepper<'s> {
 }
 
 impl<'s> BemStepper<'s> {
+    /// A stepper for `system`; the Newton matrix storage is chosen by `settings.solver`.
     pub fn new(system: &'s System, settings: NewtonSettings) -> Self {
         let n = system.dim();
         let m = system.constraint_count() + system.servo_count();

@@ -42,12 +42,19 @@ pub fn chain_scenario(links: usize, steps: usize, dt: f64) -> String {
 /// One measured case.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BenchRow {
+    /// What was timed.
     pub case: String,
+    /// Unknowns of the step (coordinates, multipliers, torques).
     pub unknowns: usize,
+    /// Steps timed.
     pub steps: usize,
+    /// Wall time per step [µs], best of the repeats.
     pub micros_per_step: f64,
+    /// Mean Newton iterations per step.
     pub iterations_per_step: f64,
+    /// Mean matrix factorisations per step.
     pub factorisations_per_step: f64,
+    /// The factorisation used (dense or sparse).
     pub solver: String,
 }
 

@@ -17,28 +17,38 @@ use crate::linalg::{DenseMatrix, FaerDenseLu, LinearSolver};
 /// semi-definite, stored column-major.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BoxQp {
+    /// P, symmetric positive semi-definite.
     pub p: DenseMatrix,
+    /// q.
     pub q: Vec<f64>,
+    /// Lower bounds (−∞ allowed).
     pub lo: Vec<f64>,
+    /// Upper bounds (+∞ allowed).
     pub hi: Vec<f64>,
 }
 
 /// Where a variable sits at the solution.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Bound {
+    /// Strictly inside its bounds.
     Free,
+    /// At its lower bound.
     Lower,
+    /// At its upper bound.
     Upper,
 }
 
 /// The solution and the active set.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BoxQpSolution {
+    /// The minimiser.
     pub x: Vec<f64>,
+    /// Where each variable sits.
     pub active: Vec<Bound>,
 }
 
 impl BoxQp {
+    /// Number of variables.
     pub fn dim(&self) -> usize {
         self.q.len()
     }

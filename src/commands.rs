@@ -34,6 +34,7 @@ pub enum Failure {
 }
 
 impl Failure {
+    /// The process exit code of this kind of failure (3, 4 or 5).
     pub fn exit_code(&self) -> u8 {
         match self {
             Failure::Input(_) => 3,
@@ -45,11 +46,14 @@ impl Failure {
 
 /// A scenario and its completed run.
 pub struct Completed {
+    /// The scenario as loaded.
     pub scenario: Scenario,
+    /// Its run.
     pub trajectory: Trajectory,
 }
 
 impl Completed {
+    /// The run's summary figures.
     pub fn summary(&self) -> Summary {
         let m = &self.scenario.mechanism;
         Summary::of(m, &m.system.servos, &self.trajectory, self.scenario.grid.dt)
@@ -354,8 +358,11 @@ pub fn damping_overrides(mech: &Mechanism, d: f64) -> Vec<String> {
 /// One setting of a comparison: a label, a directory name and its `--set` overrides.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Setting {
+    /// The label in tables and legends, e.g. `d = 3000`.
     pub label: String,
+    /// The setting's output subdirectory.
     pub dir: String,
+    /// The `--set` overrides that make the setting.
     pub overrides: Vec<String>,
     /// Run with the actuators' torque limits dropped.
     pub unlimited: bool,
@@ -661,9 +668,13 @@ pub fn summary_table(runs: &[(String, Completed)]) -> (String, Table) {
 /// What `servodyn compare` compares and how.
 #[derive(Debug, Clone, Default)]
 pub struct CompareOptions {
+    /// `--set` overrides for every setting.
     pub set: Vec<String>,
+    /// `--damping` values.
     pub damping: Vec<f64>,
+    /// `--sweep KEY=V1,V2,…` arguments.
     pub sweeps: Vec<String>,
+    /// `--torque-limit` arguments.
     pub limits: Vec<String>,
     /// Worker threads; 0 for one per core.
     pub jobs: usize,
@@ -906,7 +917,9 @@ pub fn read_torques(
 /// A replayed run: the trajectory under the prescribed torques, and the servo constraints of
 /// the scenario, kept only to measure how far their points stray.
 pub struct Replayed {
+    /// The forward run under the prescribed torques.
     pub trajectory: Trajectory,
+    /// The scenario's servo constraints, used only to measure the servo error.
     pub servos: Vec<Box<dyn Servo>>,
 }
 

@@ -10,8 +10,11 @@ use crate::simulate::Trajectory;
 
 /// A labelled run, one curve in a comparison.
 pub struct Labelled<'a> {
+    /// Legend label.
     pub label: String,
+    /// The run's mechanism.
     pub mechanism: &'a Mechanism,
+    /// The run.
     pub trajectory: &'a Trajectory,
 }
 

@@ -6,6 +6,8 @@
 //! [`simulate`] steps through time and keeps the energy balance; [`scenario`] builds a
 //! mechanism from a TOML file; [`output`] writes the results.
 
+#![warn(missing_docs)]
+
 pub mod bem;
 pub mod bench;
 pub mod boxqp;

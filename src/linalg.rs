@@ -10,18 +10,23 @@ use faer::prelude::Solve;
 
 /// Receives additive matrix entries `A[row, col] += value`.
 pub trait Sink {
+    /// A[row, col] += value.
     fn add(&mut self, row: usize, col: usize, value: f64);
 }
 
 /// Column-major dense matrix used for assembly.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DenseMatrix {
+    /// Number of rows.
     pub rows: usize,
+    /// Number of columns.
     pub cols: usize,
+    /// Entries, column by column.
     pub data: Vec<f64>,
 }
 
 impl DenseMatrix {
+    /// The zero matrix of the given size.
     pub fn zeros(rows: usize, cols: usize) -> Self {
         Self {
             rows,
@@ -30,10 +35,12 @@ impl DenseMatrix {
         }
     }
 
+    /// Sets every entry to zero, keeping the storage.
     pub fn clear(&mut self) {
         self.data.iter_mut().for_each(|x| *x = 0.0);
     }
 
+    /// A[row, col].
     pub fn get(&self, row: usize, col: usize) -> f64 {
         self.data[col * self.rows + row]
     }
@@ -59,8 +66,11 @@ impl Sink for DenseMatrix {
 
 /// Adds into a sub-block of another sink, shifted by a row and column offset.
 pub struct Offset<'a> {
+    /// The sink written to.
     pub inner: &'a mut dyn Sink,
+    /// Row offset.
     pub row: usize,
+    /// Column offset.
     pub col: usize,
 }
 
@@ -122,12 +132,16 @@ impl LinearSolver for FaerDenseLu {
 /// Entries collected in assembly order, for a sparse matrix of fixed pattern.
 #[derive(Debug, Clone, Default)]
 pub struct Triplets {
+    /// Row of each entry.
     pub rows: Vec<usize>,
+    /// Column of each entry.
     pub cols: Vec<usize>,
+    /// Value of each entry (duplicates are summed).
     pub vals: Vec<f64>,
 }
 
 impl Triplets {
+    /// Forgets the entries, keeping the storage.
     pub fn clear(&mut self) {
         self.rows.clear();
         self.cols.clear();
@@ -149,7 +163,9 @@ pub enum SolverKind {
     /// Dense below [`DENSE_LIMIT`] unknowns, sparse above.
     #[default]
     Auto,
+    /// faer's dense partial-pivoting LU, full Newton steps.
     Dense,
+    /// faer's sparse LU on a fixed pattern, factorisations reused as chord matrices.
     Sparse,
 }
 
@@ -234,6 +250,7 @@ struct SparsePattern {
 }
 
 impl SparseNewton {
+    /// An empty sparse Newton matrix of `n` unknowns; the pattern comes with the first assembly.
     pub fn new(n: usize) -> Self {
         Self {
             n,

@@ -9,20 +9,28 @@ use crate::model::particle::Particle;
 /// An augmented joint angle Θ and the joint it belongs to.
 #[derive(Debug, Clone)]
 pub struct JointAngle {
+    /// The joint's name.
     pub joint: String,
+    /// Index of Θ in q.
     pub coordinate: usize,
 }
 
 /// The model of a run.
 #[derive(Default)]
 pub struct Mechanism {
+    /// The assembled elements the BEM step sees.
     pub system: System,
+    /// Planar director bodies.
     pub bodies: Vec<PlanarBody>,
+    /// Point masses.
     pub particles: Vec<Particle>,
     /// Spatial director bodies.
     pub spatial: Vec<SpatialBody>,
+    /// Augmented joint angles.
     pub angles: Vec<JointAngle>,
+    /// Initial coordinates (after the consistent start of servo problems).
     pub q0: Vec<f64>,
+    /// Initial velocities.
     pub v0: Vec<f64>,
     /// Joint angles before and after the consistent-start solve of a servo problem.
     pub start_moves: Vec<(String, f64, f64)>,
@@ -93,10 +101,12 @@ impl Mechanism {
         out
     }
 
+    /// The planar body of this name.
     pub fn body(&self, name: &str) -> Option<&PlanarBody> {
         self.bodies.iter().find(|b| b.name == name)
     }
 
+    /// The augmented angle of the joint of this name.
     pub fn angle(&self, joint: &str) -> Option<&JointAngle> {
         self.angles.iter().find(|a| a.joint == joint)
     }

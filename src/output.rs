@@ -24,7 +24,9 @@ pub const ENERGY_HEADER: [&str; 7] = [
 /// A table in memory: header and rows.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Table {
+    /// Column names.
     pub header: Vec<String>,
+    /// Rows of numbers.
     pub rows: Vec<Vec<f64>>,
 }
 

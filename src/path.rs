@@ -32,7 +32,9 @@ pub fn poly9(tau: f64) -> (f64, f64, f64) {
 /// A waypoint: the path is at `point` at time `t`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Waypoint {
+    /// Time [s].
     pub t: f64,
+    /// Position [m].
     pub point: Vec<f64>,
 }
 
@@ -46,8 +48,11 @@ pub struct Path {
 /// Value and time derivatives of a path at one time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PathSample {
+    /// s(t).
     pub value: Vec<f64>,
+    /// ṡ(t).
     pub rate: Vec<f64>,
+    /// s̈(t).
     pub acceleration: Vec<f64>,
 }
 
@@ -87,10 +92,12 @@ impl Path {
         ])
     }
 
+    /// Number of coordinates of the path.
     pub fn dim(&self) -> usize {
         self.waypoints[0].point.len()
     }
 
+    /// The waypoints, in time order.
     pub fn waypoints(&self) -> &[Waypoint] {
         &self.waypoints
     }

@@ -26,7 +26,9 @@ pub const PALETTE: [RGBColor; 8] = [
 /// One curve: a label for the legend and its points.
 #[derive(Debug, Clone)]
 pub struct Series {
+    /// Legend label (empty: no legend entry).
     pub label: String,
+    /// The (x, y) points.
     pub points: Vec<(f64, f64)>,
     /// Index into [`PALETTE`].
     pub color: usize,
@@ -37,9 +39,13 @@ pub struct Series {
 /// One panel of a figure.
 #[derive(Debug, Clone)]
 pub struct Panel {
+    /// Panel caption.
     pub title: String,
+    /// x-axis label with unit.
     pub x_label: String,
+    /// y-axis label with unit.
     pub y_label: String,
+    /// The curves.
     pub series: Vec<Series>,
 }
 
@@ -191,12 +197,17 @@ pub type Frame = Vec<(usize, Vec<(f64, f64)>)>;
 /// A stroboscopic picture: links at regular times (faint), the final position (bold), the
 /// prescribed path and the path actually followed.
 pub struct Strobe {
+    /// Figure title.
     pub title: String,
+    /// The mechanism at successive times; the last is drawn bold.
     pub frames: Vec<Frame>,
+    /// The prescribed path (may be empty).
     pub target: Vec<(f64, f64)>,
+    /// The path of the servo point (may be empty).
     pub followed: Vec<(f64, f64)>,
 }
 
+/// Draws a stroboscopic picture as a PNG at `path` (written atomically).
 pub fn strobe(path: &Path, s: &Strobe) -> Result<(), String> {
     fonts();
     let (w, h) = (900u32, 900u32);

@@ -11,6 +11,7 @@ use crate::linalg::Sink;
 /// Read access to coordinate values: a state vector, or the mid-point of two evaluated on
 /// the fly (so that no n-vector is built per element and step).
 pub trait Coords {
+    /// The value of coordinate k.
     fn at(&self, k: usize) -> f64;
 }
 
@@ -38,8 +39,11 @@ impl Coords for Mid<'_> {
 /// `f(q) = c + Σ g_k q_k + Σ h_ij q_i q_j`, stored as sparse term lists.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Quadratic {
+    /// c.
     pub constant: f64,
+    /// Terms (k, g_k) of Σ g_k q_k.
     pub linear: Vec<(usize, f64)>,
+    /// Terms (i, j, h_ij) of Σ h_ij q_i q_j.
     pub bilinear: Vec<(usize, usize, f64)>,
 }
 
@@ -110,6 +114,7 @@ impl Quadratic {
         Quadratic::product(&a[0], &b[1]).plus(&Quadratic::product(&a[1], &b[0]).scaled(-1.0))
     }
 
+    /// f(q).
     pub fn value<Q: Coords + ?Sized>(&self, q: &Q) -> f64 {
         self.constant
             + self.linear.iter().map(|&(k, w)| w * q.at(k)).sum::<f64>()

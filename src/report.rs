@@ -7,6 +7,7 @@ use crate::simulate::Trajectory;
 /// Peak and RMS of one actuator's torque over the run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ActuatorStats {
+    /// The actuator's name.
     pub name: String,
     /// max |μ| [N m].
     pub peak: f64,
@@ -21,11 +22,17 @@ pub struct ActuatorStats {
 /// The summary of a run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Summary {
+    /// Number of steps.
     pub steps: usize,
+    /// t_0 [s].
     pub start_time: f64,
+    /// Time of the last state [s].
     pub end_time: f64,
+    /// Δt [s].
     pub dt: f64,
+    /// Mean Newton iterations per step.
     pub iterations_mean: f64,
+    /// Most Newton iterations of a step.
     pub iterations_max: usize,
     /// max |R_n| [J].
     pub max_residual: f64,
@@ -33,11 +40,17 @@ pub struct Summary {
     pub energy_scale: f64,
     /// max |H| over the run [J].
     pub max_abs_hamiltonian: f64,
+    /// max |Φ| over the states.
     pub max_constraint: f64,
+    /// H_0 [J].
     pub initial_hamiltonian: f64,
+    /// H at the end [J].
     pub final_hamiltonian: f64,
+    /// Accumulated dissipated energy A_D [J].
     pub dissipated: f64,
+    /// Accumulated input work W [J].
     pub input_work: f64,
+    /// Peak, RMS and saturation of each actuator.
     pub actuators: Vec<ActuatorStats>,
     /// max over steps and servos of |y(q_n) − s(t_n)|; `None` without servos.
     pub max_servo_error: Option<f64>,

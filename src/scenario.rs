@@ -31,35 +31,49 @@ use crate::start::{Hold, consistent_start};
 /// The name that stands for the fixed ground in joints, springs and dampers.
 pub const GROUND: &str = "ground";
 
+/// A scenario file as written; every key is documented in `trajectories/README.md`.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScenarioFile {
+    /// The top-level key `description` (see `trajectories/README.md`).
     #[serde(default)]
     pub description: Option<String>,
     /// Uniform gravity [gx, gy] in m/s²; none when absent.
     #[serde(default)]
     pub gravity: Option<Vec<f64>>,
+    /// The top-level key `time` (see `trajectories/README.md`).
     pub time: TimeSpec,
+    /// The top-level key `newton` (see `trajectories/README.md`).
     #[serde(default)]
     pub newton: NewtonSpec,
+    /// The top-level key `bodies` (see `trajectories/README.md`).
     #[serde(default)]
     pub bodies: Vec<BodySpec>,
+    /// The top-level key `particles` (see `trajectories/README.md`).
     #[serde(default)]
     pub particles: Vec<ParticleSpec>,
+    /// The top-level key `joints` (see `trajectories/README.md`).
     #[serde(default)]
     pub joints: Vec<JointSpec>,
+    /// The top-level key `springs` (see `trajectories/README.md`).
     #[serde(default)]
     pub springs: Vec<SpringSpec>,
+    /// The top-level key `dampers` (see `trajectories/README.md`).
     #[serde(default)]
     pub dampers: Vec<DamperSpec>,
+    /// The top-level key `spatial_bodies` (see `trajectories/README.md`).
     #[serde(default)]
     pub spatial_bodies: Vec<SpatialBodySpec>,
+    /// The top-level key `spatial_joints` (see `trajectories/README.md`).
     #[serde(default)]
     pub spatial_joints: Vec<SpatialJointSpec>,
+    /// The top-level key `servos` (see `trajectories/README.md`).
     #[serde(default)]
     pub servos: Vec<ServoSpec>,
+    /// The top-level key `actuators` (see `trajectories/README.md`).
     #[serde(default)]
     pub actuators: Vec<ActuatorSpec>,
+    /// The top-level key `start` (see `trajectories/README.md`).
     #[serde(default)]
     pub start: StartSpec,
     /// Settings that `servodyn compare` runs when given none on the command line.
@@ -82,58 +96,86 @@ pub struct CompareSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SweepSpec {
+    /// The swept key (dotted path; may start with an entry's name).
     pub key: String,
+    /// The values, any TOML values.
     pub values: Vec<toml::Value>,
 }
 
+/// The `[time]` table.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TimeSpec {
+    /// The `[time]` key `start` (see `trajectories/README.md`).
     #[serde(default)]
     pub start: f64,
+    /// The `[time]` key `end` (see `trajectories/README.md`).
     pub end: f64,
+    /// The `[time]` key `dt` (see `trajectories/README.md`).
     pub dt: f64,
 }
 
+/// The `[newton]` table.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NewtonSpec {
+    /// The `[newton]` key `tolerance` (see `trajectories/README.md`).
     pub tolerance: Option<f64>,
+    /// The `[newton]` key `max_iterations` (see `trajectories/README.md`).
     pub max_iterations: Option<usize>,
     /// `auto` (default), `dense` or `sparse`.
     pub solver: Option<String>,
 }
 
+/// A uniform bar, `bar = { length, width }`.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BarSpec {
+    /// The `bar` key `length` (see `trajectories/README.md`).
     pub length: f64,
+    /// The `bar` key `width` (see `trajectories/README.md`).
     pub width: f64,
 }
 
+/// A `[[bodies]]` entry: a planar rigid body.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BodySpec {
+    /// Name used in messages and output.
     pub name: String,
+    /// The `[[bodies]]` key `mass` (see `trajectories/README.md`).
     pub mass: f64,
+    /// The `[[bodies]]` key `euler` (see `trajectories/README.md`).
     pub euler: Option<[f64; 2]>,
+    /// The `[[bodies]]` key `bar` (see `trajectories/README.md`).
     pub bar: Option<BarSpec>,
+    /// The `[[bodies]]` key `position` (see `trajectories/README.md`).
     pub position: Option<[f64; 2]>,
+    /// The `[[bodies]]` key `angle` (see `trajectories/README.md`).
     pub angle: Option<f64>,
+    /// The `[[bodies]]` key `angle_deg` (see `trajectories/README.md`).
     pub angle_deg: Option<f64>,
+    /// The `[[bodies]]` key `velocity` (see `trajectories/README.md`).
     pub velocity: Option<[f64; 2]>,
+    /// The `[[bodies]]` key `omega` (see `trajectories/README.md`).
     pub omega: Option<f64>,
 }
 
+/// A `[[particles]]` entry: a point mass.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ParticleSpec {
+    /// Name used in messages and output.
     pub name: String,
+    /// The `[[particles]]` key `mass` (see `trajectories/README.md`).
     pub mass: f64,
+    /// The `[[particles]]` key `position` (see `trajectories/README.md`).
     pub position: Vec<f64>,
+    /// The `[[particles]]` key `velocity` (see `trajectories/README.md`).
     pub velocity: Option<Vec<f64>>,
 }
 
+/// A joint's `friction` table (see "Friction laws" in `trajectories/README.md`).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FrictionSpec {
@@ -160,26 +202,41 @@ fn yes() -> bool {
     true
 }
 
+/// A `[[joints]]` entry: a planar revolute joint, with its augmented angle.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointSpec {
+    /// Name used in messages and output.
     pub name: String,
+    /// The `[[joints]]` key `type` (see `trajectories/README.md`).
     #[serde(rename = "type", default = "revolute_kind")]
     pub kind: String,
+    /// The `[[joints]]` key `parent` (see `trajectories/README.md`).
     pub parent: String,
+    /// The `[[joints]]` key `parent_point` (see `trajectories/README.md`).
     #[serde(default)]
     pub parent_point: [f64; 2],
+    /// The `[[joints]]` key `child` (see `trajectories/README.md`).
     pub child: String,
+    /// The `[[joints]]` key `child_point` (see `trajectories/README.md`).
     #[serde(default)]
     pub child_point: [f64; 2],
+    /// The `[[joints]]` key `augmented` (see `trajectories/README.md`).
     #[serde(default = "yes")]
     pub augmented: bool,
+    /// The `[[joints]]` key `parent_reference` (see `trajectories/README.md`).
     pub parent_reference: Option<[f64; 2]>,
+    /// The `[[joints]]` key `child_reference` (see `trajectories/README.md`).
     pub child_reference: Option<[f64; 2]>,
+    /// The `[[joints]]` key `angle` (see `trajectories/README.md`).
     pub angle: Option<f64>,
+    /// The `[[joints]]` key `angle_deg` (see `trajectories/README.md`).
     pub angle_deg: Option<f64>,
+    /// The `[[joints]]` key `rate` (see `trajectories/README.md`).
     pub rate: Option<f64>,
+    /// The `[[joints]]` key `friction` (see `trajectories/README.md`).
     pub friction: Option<FrictionSpec>,
+    /// The `[[joints]]` key `torque` (see `trajectories/README.md`).
     pub torque: Option<f64>,
 }
 
@@ -191,29 +248,44 @@ fn revolute_kind() -> String {
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EndSpec {
+    /// The key of a spring or damper end `body` (see `trajectories/README.md`).
     pub body: Option<String>,
+    /// The key of a spring or damper end `point` (see `trajectories/README.md`).
     pub point: Option<[f64; 2]>,
+    /// The key of a spring or damper end `particle` (see `trajectories/README.md`).
     pub particle: Option<String>,
+    /// The key of a spring or damper end `ground` (see `trajectories/README.md`).
     pub ground: Option<Vec<f64>>,
 }
 
+/// A `[[springs]]` entry.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SpringSpec {
+    /// Name used in messages and output.
     pub name: String,
+    /// The `[[springs]]` key `stiffness` (see `trajectories/README.md`).
     pub stiffness: f64,
+    /// The `[[springs]]` key `rest_length` (see `trajectories/README.md`).
     #[serde(default)]
     pub rest_length: f64,
+    /// The `[[springs]]` key `a` (see `trajectories/README.md`).
     pub a: EndSpec,
+    /// The `[[springs]]` key `b` (see `trajectories/README.md`).
     pub b: EndSpec,
 }
 
+/// A `[[dampers]]` entry.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DamperSpec {
+    /// Name used in messages and output.
     pub name: String,
+    /// The `[[dampers]]` key `coefficient` (see `trajectories/README.md`).
     pub coefficient: f64,
+    /// The `[[dampers]]` key `a` (see `trajectories/README.md`).
     pub a: EndSpec,
+    /// The `[[dampers]]` key `b` (see `trajectories/README.md`).
     pub b: EndSpec,
 }
 
@@ -221,15 +293,19 @@ pub struct DamperSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SpatialBodySpec {
+    /// Name used in messages and output.
     pub name: String,
+    /// The `[[spatial_bodies]]` key `mass` (see `trajectories/README.md`).
     pub mass: f64,
     /// Euler tensor values [E1, E2, E3].
     pub euler: Option<[f64; 3]>,
     /// Principal moments of inertia [J1, J2, J3] about the centre of mass (instead of `euler`).
     pub inertia: Option<[f64; 3]>,
+    /// The `[[spatial_bodies]]` key `position` (see `trajectories/README.md`).
     pub position: [f64; 3],
     /// Rotation vector [rad] taking the world axes to the directors.
     pub rotation: Option<[f64; 3]>,
+    /// The `[[spatial_bodies]]` key `velocity` (see `trajectories/README.md`).
     pub velocity: Option<[f64; 3]>,
     /// Angular velocity, world components [rad/s].
     pub omega: Option<[f64; 3]>,
@@ -239,14 +315,19 @@ pub struct SpatialBodySpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SpatialJointSpec {
+    /// Name used in messages and output.
     pub name: String,
     /// `spherical` or `revolute`.
     #[serde(rename = "type")]
     pub kind: String,
+    /// The `[[spatial_joints]]` key `parent` (see `trajectories/README.md`).
     pub parent: String,
+    /// The `[[spatial_joints]]` key `parent_point` (see `trajectories/README.md`).
     #[serde(default)]
     pub parent_point: [f64; 3],
+    /// The `[[spatial_joints]]` key `child` (see `trajectories/README.md`).
     pub child: String,
+    /// The `[[spatial_joints]]` key `child_point` (see `trajectories/README.md`).
     #[serde(default)]
     pub child_point: [f64; 3],
     /// Revolute: the axis, body-fixed on the parent (world on the ground).
@@ -259,10 +340,15 @@ pub struct SpatialJointSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ServoSpec {
+    /// Name used in messages and output.
     pub name: String,
+    /// The `[[servos]]` key `body` (see `trajectories/README.md`).
     pub body: Option<String>,
+    /// The `[[servos]]` key `point` (see `trajectories/README.md`).
     pub point: Option<[f64; 2]>,
+    /// The `[[servos]]` key `particle` (see `trajectories/README.md`).
     pub particle: Option<String>,
+    /// The `[[servos]]` key `path` (see `trajectories/README.md`).
     pub path: PathSpec,
     /// Weight of the servo equations in the torque-limited step (default 1).
     pub weight: Option<f64>,
@@ -273,17 +359,25 @@ pub struct ServoSpec {
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PathSpec {
+    /// The key of a servo `path` `from` (see `trajectories/README.md`).
     pub from: Option<Vec<f64>>,
+    /// The key of a servo `path` `to` (see `trajectories/README.md`).
     pub to: Option<Vec<f64>>,
+    /// The key of a servo `path` `t1` (see `trajectories/README.md`).
     pub t1: Option<f64>,
+    /// The key of a servo `path` `t2` (see `trajectories/README.md`).
     pub t2: Option<f64>,
+    /// The key of a servo `path` `waypoints` (see `trajectories/README.md`).
     pub waypoints: Option<Vec<WaypointSpec>>,
 }
 
+/// A waypoint `{ t, point }` of a path.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WaypointSpec {
+    /// The key of a waypoint `t` (see `trajectories/README.md`).
     pub t: f64,
+    /// The key of a waypoint `point` (see `trajectories/README.md`).
     pub point: Vec<f64>,
 }
 
@@ -291,7 +385,9 @@ pub struct WaypointSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ActuatorSpec {
+    /// Name used in messages and output.
     pub name: String,
+    /// The `[[actuators]]` key `joint` (see `trajectories/README.md`).
     pub joint: String,
     /// Torque bounds: `limit = 500.0` for ±500 N m, or `limit = [lo, hi]`.
     pub limit: Option<LimitSpec>,
@@ -301,7 +397,9 @@ pub struct ActuatorSpec {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(untagged)]
 pub enum LimitSpec {
+    /// ±L.
     Symmetric(f64),
+    /// [lo, hi].
     Range([f64; 2]),
 }
 
@@ -317,26 +415,53 @@ pub struct StartSpec {
 /// What went wrong with a scenario, with the file and the key.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ScenarioError {
+    /// The file cannot be read.
     #[error("{file}: cannot read: {message}")]
-    Io { file: String, message: String },
-    #[error("{file}: {message}")]
-    Parse { file: String, message: String },
-    #[error("{file}: {key}: {message}")]
-    Invalid {
+    Io {
+        /// The scenario file.
         file: String,
-        key: String,
+        /// The system's reason.
         message: String,
     },
+    /// Not TOML, or not the scenario's structure (toml's message with line and column).
+    #[error("{file}: {message}")]
+    Parse {
+        /// The scenario file.
+        file: String,
+        /// What is wrong, and where.
+        message: String,
+    },
+    /// A value outside its range, or references that do not fit together.
+    #[error("{file}: {key}: {message}")]
+    Invalid {
+        /// The scenario file.
+        file: String,
+        /// The key path, e.g. `bodies[bar].mass`.
+        key: String,
+        /// What was expected and what was found.
+        message: String,
+    },
+    /// A `--set` argument that cannot be applied.
     #[error("--set {arg}: {message}")]
-    Override { arg: String, message: String },
+    Override {
+        /// The argument as given.
+        arg: String,
+        /// Why it cannot be applied.
+        message: String,
+    },
 }
 
 /// A loaded scenario: the mechanism, the time grid and the Newton settings.
 pub struct Scenario {
+    /// The file name, for messages.
     pub file: String,
+    /// The file as parsed (after `extends` and `--set`).
     pub spec: ScenarioFile,
+    /// The built mechanism and its initial state.
     pub mechanism: Mechanism,
+    /// The time grid.
     pub grid: TimeGrid,
+    /// The Newton settings.
     pub newton: NewtonSettings,
 }
 
@@ -378,7 +503,7 @@ pub fn from_str(text: &str, file: &str, overrides: &[String]) -> Result<Scenario
     let (mechanism, grid, newton) = build(&spec, file).map_err(|e| match e {
         ScenarioError::Invalid { file, key, message } => {
             let message = match locate(text, &key) {
-                Some(line) => format!("{message} (line {line})"),
+                Some((line, column)) => format!("{message} (line {line}, column {column})"),
                 None => message,
             };
             ScenarioError::Invalid { file, key, message }
@@ -438,7 +563,7 @@ fn suggest_field(message: &str) -> String {
 /// The line of a key such as `bodies[bar].mass` or `time.dt` in the scenario text, found by
 /// its table header or entry name and then the key's line; `None` when it is not written
 /// there (a default, an override, or a key of an extended base).
-fn locate(text: &str, key: &str) -> Option<usize> {
+fn locate(text: &str, key: &str) -> Option<(usize, usize)> {
     let lines: Vec<&str> = text.lines().collect();
     let (head, field) = match key.rsplit_once('.') {
         Some((h, f)) => (h, f),
@@ -481,7 +606,12 @@ fn locate(text: &str, key: &str) -> Option<usize> {
             || t.contains(&format!(" {field} ="))
             || t.contains(&format!("{{ {field} ="))
         {
-            return Some(i + 1);
+            let column = l
+                .find(&format!("{field} ="))
+                .or_else(|| l.find(field))
+                .unwrap_or(0)
+                + 1;
+            return Some((i + 1, column));
         }
     }
     None

@@ -12,8 +12,11 @@ use crate::model::System;
 /// Time grid of a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TimeGrid {
+    /// t_0 [s].
     pub start: f64,
+    /// Δt [s].
     pub dt: f64,
+    /// Number of steps.
     pub steps: usize,
 }
 
@@ -24,6 +27,7 @@ impl TimeGrid {
         Self { start, dt, steps }
     }
 
+    /// t_n = t_0 + n Δt.
     pub fn time(&self, n: usize) -> f64 {
         self.start + n as f64 * self.dt
     }
@@ -32,8 +36,11 @@ impl TimeGrid {
 /// Energies at one time t_n, and the bookkeeping of the step that ended there.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct EnergyRecord {
+    /// t_n [s].
     pub t: f64,
+    /// T = ½ v·M v [J].
     pub kinetic: f64,
+    /// V [J].
     pub potential: f64,
     /// Accumulated dissipated energy A_D (eqs. 11, 13).
     pub dissipated: f64,
@@ -53,10 +60,13 @@ impl EnergyRecord {
 /// The states and the energy balance of a run.
 #[derive(Debug, Clone, Default)]
 pub struct Trajectory {
+    /// q_n for every state.
     pub q: Vec<Vec<f64>>,
+    /// v_n for every state.
     pub v: Vec<Vec<f64>>,
     /// Multipliers λ̄ of the step ending at t_n (the first entry repeats the second).
     pub lambda: Vec<Vec<f64>>,
+    /// The energy record of every state.
     pub energy: Vec<EnergyRecord>,
     /// Actuator magnitudes μ of step n (over [t_n, t_{n+1}], belonging to t_{n+1/2});
     /// one entry fewer than the states.
@@ -72,10 +82,12 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
+    /// Number of states (steps + 1).
     pub fn len(&self) -> usize {
         self.q.len()
     }
 
+    /// Whether there is no state.
     pub fn is_empty(&self) -> bool {
         self.q.is_empty()
     }
@@ -88,6 +100,7 @@ impl Trajectory {
             .fold(0.0, f64::max)
     }
 
+    /// max |R_n| over the steps [J].
     pub fn max_abs_residual(&self) -> f64 {
         self.energy
             .iter()
@@ -95,6 +108,7 @@ impl Trajectory {
             .fold(0.0, f64::max)
     }
 
+    /// max |Φ(q_n)| over the states.
     pub fn max_constraint_violation(&self) -> f64 {
         self.constraint_violation
             .iter()
@@ -107,7 +121,9 @@ impl Trajectory {
 #[derive(Debug, Clone, thiserror::Error)]
 #[error("{error}")]
 pub struct RunError {
+    /// The failed step.
     pub error: StepError,
+    /// The states up to the failure.
     pub partial: Box<Trajectory>,
 }
 

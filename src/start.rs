@@ -14,6 +14,7 @@ use crate::quadratic::Quadratic;
 /// A quantity kept at its initial value by the start solve.
 #[derive(Debug, Clone)]
 pub struct Hold {
+    /// The joint or body held, for messages.
     pub name: String,
     /// h(q), affine in q.
     pub function: Quadratic,
@@ -22,6 +23,7 @@ pub struct Hold {
 /// What the start solve did.
 #[derive(Debug, Clone)]
 pub struct StartReport {
+    /// Newton iterations of the position solve.
     pub iterations: usize,
     /// max |F| at the solution.
     pub residual: f64,

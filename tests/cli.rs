@@ -193,7 +193,7 @@ fn bad_input_fails_clearly_and_writes_nothing() {
             name: "unknown-key",
             text: edit("mass = 1.0 # kg", "masss = 1.0"),
             args: vec![],
-            expect: vec!["masss", "line 14"],
+            expect: vec!["masss", "line 14", "did you mean `mass`?"],
             code: 3,
         },
         Bad {
@@ -221,7 +221,7 @@ fn bad_input_fails_clearly_and_writes_nothing() {
             name: "negative-mass",
             text: edit("mass = 1.0 # kg", "mass = -1.0"),
             args: vec![],
-            expect: vec!["bodies[bar].mass", "positive"],
+            expect: vec!["bodies[bar].mass", "positive", "line 14, column 1"],
             code: 3,
         },
         Bad {

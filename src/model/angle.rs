@@ -39,7 +39,9 @@ pub fn sinc_derivative(h: f64) -> f64 {
 /// The constraint Φ = a(q) sin Θ − b(q) cos Θ on the augmented coordinate `theta`.
 #[derive(Debug, Clone)]
 pub struct AugmentedAngle {
+    /// Name used in messages and output.
     pub name: String,
+    /// Index of Θ in q.
     pub theta: usize,
     /// a = u_A·u_B.
     pub a: Quadratic,

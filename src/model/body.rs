@@ -13,8 +13,11 @@ use crate::quadratic::Quadratic;
 /// A planar rigid body occupying coordinates `offset..offset + 6`.
 #[derive(Debug, Clone)]
 pub struct PlanarBody {
+    /// Name used in messages and output.
     pub name: String,
+    /// Index of φ_x, the first of the body's six coordinates.
     pub offset: usize,
+    /// M [kg].
     pub mass: f64,
     /// Euler tensor values E1, E2 [kg m²].
     pub euler: [f64; 2],
@@ -23,14 +26,18 @@ pub struct PlanarBody {
 /// Position, orientation and velocities of a planar body, from which its coordinates follow.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanarPose {
+    /// Centre of mass [m].
     pub position: Vector2<f64>,
     /// Angle of d1 from e1, counter-clockwise [rad]; d2 is d1 turned by +90°.
     pub angle: f64,
+    /// Velocity of the centre of mass [m/s].
     pub velocity: Vector2<f64>,
+    /// Angular velocity [rad/s].
     pub omega: f64,
 }
 
 impl PlanarBody {
+    /// Coordinates per planar body: φ, d1, d2.
     pub const COORDINATES: usize = 6;
 
     /// Diagonal of the body's block of the mass matrix.
@@ -39,6 +46,7 @@ impl PlanarBody {
         [self.mass, self.mass, e1, e1, e2, e2]
     }
 
+    /// `NAME.x`, `NAME.y`, `NAME.d1x`, … for the six coordinates.
     pub fn coordinate_names(&self) -> Vec<String> {
         ["x", "y", "d1x", "d1y", "d2x", "d2y"]
             .iter()

@@ -14,8 +14,11 @@ use crate::quadratic::Quadratic;
 /// A spatial rigid body occupying coordinates `offset..offset + 12`.
 #[derive(Debug, Clone)]
 pub struct SpatialBody {
+    /// Name used in messages and output.
     pub name: String,
+    /// Index of φ_x, the first of the body's twelve coordinates.
     pub offset: usize,
+    /// M [kg].
     pub mass: f64,
     /// Euler tensor values E1, E2, E3 [kg m²].
     pub euler: [f64; 3],
@@ -24,9 +27,11 @@ pub struct SpatialBody {
 /// Position, orientation and velocities of a spatial body.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpatialPose {
+    /// Centre of mass [m].
     pub position: Vector3<f64>,
     /// The directors d_i are the columns of this rotation.
     pub rotation: Rotation3<f64>,
+    /// Velocity of the centre of mass [m/s].
     pub velocity: Vector3<f64>,
     /// Angular velocity in world components [rad/s].
     pub omega: Vector3<f64>,
@@ -42,14 +47,17 @@ pub fn euler_from_inertia(j: [f64; 3]) -> [f64; 3] {
 }
 
 impl SpatialBody {
+    /// Coordinates per spatial body: φ, d1, d2, d3 (eq. 21).
     pub const COORDINATES: usize = 12;
 
+    /// Diagonal of the body's block of the mass matrix (eq. 24).
     pub fn masses(&self) -> [f64; 12] {
         let [e1, e2, e3] = self.euler;
         let m = self.mass;
         [m, m, m, e1, e1, e1, e2, e2, e2, e3, e3, e3]
     }
 
+    /// `NAME.x`, …, `NAME.d3z` for the twelve coordinates.
     pub fn coordinate_names(&self) -> Vec<String> {
         let mut out = Vec::new();
         for part in ["", "d1", "d2", "d3"] {
@@ -123,6 +131,7 @@ impl SpatialBody {
         (q, v)
     }
 
+    /// Centre of mass φ.
     pub fn centre(&self, q: &[f64]) -> Vector3<f64> {
         Vector3::new(q[self.offset], q[self.offset + 1], q[self.offset + 2])
     }

@@ -11,7 +11,9 @@ use crate::linalg::Sink;
 /// Linear viscous damper with coefficient `d` on the components u_j = Σ c_jk q_k.
 #[derive(Debug, Clone)]
 pub struct ViscousDamper {
+    /// Name used in messages and output.
     pub name: String,
+    /// The relative coordinates u_j = Σ c_jk q_k as (k, c_jk) lists.
     pub components: Vec<Vec<(usize, f64)>>,
     /// Damping coefficient d (N s/m, or N m s/rad on a joint angle).
     pub d: f64,

@@ -16,16 +16,29 @@ use crate::linalg::Sink;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum FrictionLaw {
     /// τ = d ω.
-    Viscous { d: f64 },
+    Viscous {
+        /// Viscous coefficient d [N m s/rad].
+        d: f64,
+    },
     /// τ = τ_C s_ε(ω).
-    Coulomb { coulomb: f64, smoothing: f64 },
+    Coulomb {
+        /// Coulomb level τ_C [N m].
+        coulomb: f64,
+        /// Smoothing rate ε of the regularised sign [rad/s].
+        smoothing: f64,
+    },
     /// τ = [τ_C + (τ_S − τ_C) exp(−(ω/ω_S)²)] s_ε(ω) + d ω: dry friction with a static peak
     /// τ_S falling to the Coulomb level τ_C over the Stribeck rate ω_S, plus viscous friction.
     Stribeck {
+        /// Coulomb level τ_C [N m].
         coulomb: f64,
+        /// Static peak τ_S ≥ τ_C [N m].
         static_peak: f64,
+        /// Stribeck rate ω_S [rad/s].
         stribeck_rate: f64,
+        /// Viscous coefficient d [N m s/rad].
         d: f64,
+        /// Smoothing rate ε of the regularised sign [rad/s].
         smoothing: f64,
     },
 }
@@ -66,8 +79,11 @@ impl FrictionLaw {
 /// Friction on u = Σ c_k q_k (a joint angle: one term) with the sum of several laws.
 #[derive(Debug, Clone)]
 pub struct JointFriction {
+    /// Name used in messages and output.
     pub name: String,
+    /// u = Σ c_k q_k as (k, c_k); one term (Θ, 1) for a joint angle.
     pub terms: Vec<(usize, f64)>,
+    /// The laws whose torques are summed.
     pub laws: Vec<FrictionLaw>,
 }
 

@@ -11,7 +11,9 @@ use crate::quadratic::{Mid, Quadratic};
 /// A vector of quadratic constraint functions Φ_k(q) = 0.
 #[derive(Debug, Clone)]
 pub struct QuadraticConstraint {
+    /// Name used in messages and output.
     pub name: String,
+    /// The functions Φ_k, each at most quadratic.
     pub functions: Vec<Quadratic>,
 }
 

@@ -8,16 +8,21 @@ use super::Input;
 /// A prescribed time function.
 #[derive(Debug, Clone, PartialEq)]
 pub enum TimeFunction {
+    /// The same value at all times.
     Constant(f64),
     /// One value per time step n, applied over [t_n, t_{n+1}] (piecewise constant).
     PerStep {
+        /// t_0 of the grid [s].
         t0: f64,
+        /// Δt of the grid [s].
         dt: f64,
+        /// The value of step n at index n; the last one holds after the end.
         values: Vec<f64>,
     },
 }
 
 impl TimeFunction {
+    /// The value at time t.
     pub fn value(&self, t: f64) -> f64 {
         match self {
             TimeFunction::Constant(v) => *v,
@@ -32,8 +37,11 @@ impl TimeFunction {
 /// A prescribed force or torque `law(t)` acting on coordinate `coordinate`.
 #[derive(Debug, Clone)]
 pub struct PrescribedForce {
+    /// Name used in messages and output.
     pub name: String,
+    /// Index of the coordinate the force acts on.
     pub coordinate: usize,
+    /// Its value over time.
     pub law: TimeFunction,
 }
 

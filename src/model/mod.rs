@@ -28,6 +28,7 @@ use crate::linalg::{Offset, Sink};
 
 /// Holonomic constraints Φ(q) ∈ ℝ^len.
 pub trait Constraint: Send + Sync {
+    /// Name used in messages and output.
     fn name(&self) -> &str;
     /// Number of constraint equations.
     fn rows(&self) -> usize;
@@ -49,6 +50,7 @@ pub trait Constraint: Send + Sync {
 
 /// Conservative loads −∇V(q).
 pub trait Potential: Send + Sync {
+    /// Name used in messages and output.
     fn name(&self) -> &str;
     /// V(q).
     fn energy(&self, q: &[f64]) -> f64;
@@ -62,6 +64,7 @@ pub trait Potential: Send + Sync {
 
 /// Dissipative generalised forces of a step, e.g. viscous joint friction (eqs. 25-27).
 pub trait Dissipative: Send + Sync {
+    /// Name used in messages and output.
     fn name(&self) -> &str;
     /// Adds the step's generalised force F_D(q_n, q_{n+1}) into `out`.
     fn add_force(&self, q0: &[f64], q1: &[f64], dt: f64, out: &mut [f64]);
@@ -73,6 +76,7 @@ pub trait Dissipative: Send + Sync {
 
 /// Prescribed generalised forces (joint torques, driving forces) acting over a step.
 pub trait Input: Send + Sync {
+    /// Name used in messages and output.
     fn name(&self) -> &str;
     /// Adds the step's generalised input force, evaluated at `t_mid` = t_{n+1/2}.
     fn add_force(&self, t_mid: f64, q0: &[f64], q1: &[f64], out: &mut [f64]);
@@ -87,9 +91,13 @@ pub struct System {
     pub mass: Vec<f64>,
     /// One label per coordinate, e.g. `link1.d2y` or `joint1.theta`.
     pub coordinate_names: Vec<String>,
+    /// Holonomic constraints Φ(q) = 0 (rigidity, joints, augmented angles).
     pub constraints: Vec<Box<dyn Constraint>>,
+    /// Potentials V(q) (gravity, springs).
     pub potentials: Vec<Box<dyn Potential>>,
+    /// Dissipative elements (joint friction, dampers).
     pub dissipators: Vec<Box<dyn Dissipative>>,
+    /// Prescribed generalised forces (joint torques).
     pub inputs: Vec<Box<dyn Input>>,
     /// Servo constraints Φ_C(q, t) = 0, enforced at t_{n+1} (eq. 30).
     pub servos: Vec<Box<dyn servo::Servo>>,

@@ -13,6 +13,7 @@ use crate::quadratic::Quadratic;
 
 /// A rheonomic constraint Φ_C(q, t) = y(q) − s(t).
 pub trait Servo: Send + Sync {
+    /// Name used in messages and output.
     fn name(&self) -> &str;
     /// Number of servo equations.
     fn rows(&self) -> usize;
@@ -39,9 +40,13 @@ pub trait Servo: Send + Sync {
 /// A body point (or particle) following a path: y(q) = x_P(q), linear in q (eq. 42).
 #[derive(Debug, Clone)]
 pub struct PointServo {
+    /// Name used in messages and output.
     pub name: String,
+    /// The controlled point x_P(q), affine in q.
     pub point: Vec<Quadratic>,
+    /// The prescribed s(t).
     pub path: Path,
+    /// Weight of its equations in the torque-limited step.
     pub weight: f64,
 }
 
@@ -77,8 +82,11 @@ impl Servo for PointServo {
 /// optional bounds lo ≤ μ ≤ hi.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Actuator {
+    /// Name used in messages and output.
     pub name: String,
+    /// Index of the coordinate the torque acts on (a column of Bᵀ).
     pub coordinate: usize,
+    /// Bounds [lo, hi] of the torque, if any.
     pub limit: Option<[f64; 2]>,
 }
 

@@ -8,7 +8,9 @@ use crate::quadratic::{Mid, Quadratic};
 /// zero-length springs). Its discrete gradient is ∇V(q_{n+1/2}) (Sec. 3.2).
 #[derive(Debug, Clone)]
 pub struct QuadraticPotential {
+    /// Name used in messages and output.
     pub name: String,
+    /// V(q), at most quadratic.
     pub energy: Quadratic,
 }
 
@@ -53,14 +55,18 @@ impl Potential for QuadraticPotential {
 /// satisfies the directionality identity exactly, and σ has no difference quotient to evaluate.
 #[derive(Debug, Clone)]
 pub struct PointSpring {
+    /// Name used in messages and output.
     pub name: String,
     /// c = |x_A − x_B|².
     pub square: Quadratic,
+    /// Stiffness k [N/m].
     pub k: f64,
+    /// Rest length L0 [m].
     pub rest: f64,
 }
 
 impl PointSpring {
+    /// A spring of stiffness k and rest length `rest` between the points a and b.
     pub fn new(name: &str, a: &[Quadratic], b: &[Quadratic], k: f64, rest: f64) -> Self {
         let x: Vec<Quadratic> = a
             .iter()
