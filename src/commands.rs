@@ -347,9 +347,10 @@ pub fn damping_overrides(mech: &Mechanism, d: f64) -> Vec<String> {
     mech.angles
         .iter()
         .flat_map(|a| {
+            // The joint's name alone selects it among planar and spatial joints.
             [
-                format!("joints.{}.friction.law=\"viscous\"", a.joint),
-                format!("joints.{}.friction.d={d}", a.joint),
+                format!("{}.friction.law=\"viscous\"", a.joint),
+                format!("{}.friction.d={d}", a.joint),
             ]
         })
         .collect()
@@ -805,7 +806,9 @@ fn draw_comparison(
             labelled,
         )
     }));
-    for (run, setting) in labelled.iter().zip(settings) {
+    // Stroboscopic pictures show planar mechanisms.
+    let planar = !labelled[0].mechanism.bodies.is_empty();
+    for (run, setting) in labelled.iter().zip(settings).filter(|_| planar) {
         jobs.push(Box::new(move || {
             strobe_figure(&out.join(format!("strobe_{setting}.png")), name, run, 12)
         }));
@@ -1108,6 +1111,27 @@ pub fn figures(scenarios: &Path, out: &Path) -> Result<Vec<PathBuf>, Failure> {
         &file("three_bar_sweep_torques.png"),
         "Three-bar linkage: torques for passive-joint friction d3 = 0 … 8000 N m s/rad",
         &as_labelled(&runs),
+    )
+    .map_err(fail)?;
+
+    // The spatial arm without and with joint friction.
+    let runs = damping_runs(
+        &scenarios.join("spatial_arm.toml"),
+        &[],
+        &[0.0, 20.0],
+        false,
+    )?;
+    let labelled = as_labelled(&runs);
+    torque_comparison(
+        &file("spatial_arm_torques.png"),
+        "Spatial arm: actuator torques, joint friction d = 0 and 20 N m s/rad",
+        &labelled,
+    )
+    .map_err(fail)?;
+    energy_comparison(
+        &file("spatial_arm_energy.png"),
+        "Spatial arm: energy balance",
+        &labelled,
     )
     .map_err(fail)?;
 

@@ -10,7 +10,6 @@ use serde::Deserialize;
 use crate::bem::NewtonSettings;
 use crate::linalg::SolverKind;
 use crate::mechanism::{JointAngle, Mechanism};
-use crate::model::System;
 use crate::model::angle::AugmentedAngle;
 use crate::model::body::{PlanarBody, PlanarPose};
 use crate::model::body3::{SpatialBody, SpatialPose, euler_from_inertia};
@@ -23,6 +22,7 @@ use crate::model::particle::Particle;
 use crate::model::revolute::revolute;
 use crate::model::servo::{Actuator, PointServo};
 use crate::model::spring::{PointSpring, QuadraticPotential};
+use crate::model::{Constraint, System};
 use crate::path::{Path as ServoPath, Waypoint};
 use crate::quadratic::Quadratic;
 use crate::simulate::TimeGrid;
@@ -334,6 +334,19 @@ pub struct SpatialJointSpec {
     pub parent_axis: Option<[f64; 3]>,
     /// Revolute: the axis, body-fixed on the child.
     pub child_axis: Option<[f64; 3]>,
+    /// Revolute: add the joint angle Θ about the axis as a coordinate (default true).
+    #[serde(default = "yes")]
+    pub augmented: bool,
+    /// Revolute: vector perpendicular to the axis on the parent from which Θ is measured.
+    pub parent_reference: Option<[f64; 3]>,
+    /// Revolute: vector perpendicular to the axis on the child to which Θ is measured.
+    pub child_reference: Option<[f64; 3]>,
+    /// Revolute: the initial Θ [rad], to pick its branch (it must match the poses).
+    pub angle: Option<f64>,
+    /// Revolute: friction on Θ, as for planar joints.
+    pub friction: Option<FrictionSpec>,
+    /// Revolute: a constant prescribed torque on Θ [N m].
+    pub torque: Option<f64>,
 }
 
 /// A servo constraint: a body point (or a particle) follows a path.
@@ -345,7 +358,7 @@ pub struct ServoSpec {
     /// The `[[servos]]` key `body` (see `trajectories/README.md`).
     pub body: Option<String>,
     /// The `[[servos]]` key `point` (see `trajectories/README.md`).
-    pub point: Option<[f64; 2]>,
+    pub point: Option<Vec<f64>>,
     /// The `[[servos]]` key `particle` (see `trajectories/README.md`).
     pub particle: Option<String>,
     /// The `[[servos]]` key `path` (see `trajectories/README.md`).
@@ -682,10 +695,12 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
 }
 
 /// Arrays of named entries, which `--set` keys may address by entry name.
-const NAMED_ARRAYS: [&str; 7] = [
+const NAMED_ARRAYS: [&str; 9] = [
     "bodies",
     "particles",
     "joints",
+    "spatial_bodies",
+    "spatial_joints",
     "springs",
     "dampers",
     "servos",
@@ -1452,6 +1467,17 @@ pub fn build(
         match j.kind.as_str() {
             "spherical" => {
                 for (k, present) in [
+                    ("friction", j.friction.is_some()),
+                    ("torque", j.torque.is_some()),
+                    ("angle", j.angle.is_some()),
+                    ("parent_reference", j.parent_reference.is_some()),
+                    ("child_reference", j.child_reference.is_some()),
+                ] {
+                    if present {
+                        return Err(check.err(key(k), "a spherical joint has no joint angle"));
+                    }
+                }
+                for (k, present) in [
                     ("parent_axis", j.parent_axis.is_some()),
                     ("child_axis", j.child_axis.is_some()),
                 ] {
@@ -1493,6 +1519,111 @@ pub fn build(
                     Some(p) => mech.spatial[p].vector([na.x, na.y, na.z]).to_vec(),
                 };
                 let (n1, n2) = (cb.vector([m1.x, m1.y, m1.z]), cb.vector([m2.x, m2.y, m2.z]));
+                if j.augmented {
+                    // Θ about the axis from u_A to u_B: a = u_A·u_B, b = u_A·(u_B × n_B), both
+                    // bilinear because u_B × n_B is body-fixed on the child.
+                    let reference = |k: &str,
+                                     r: Option<[f64; 3]>,
+                                     n: Vector3<f64>|
+                     -> Result<Vector3<f64>, ScenarioError> {
+                        let r = match r {
+                            Some(r) => {
+                                check.finite_all(&key(k), &r)?;
+                                Vector3::new(r[0], r[1], r[2])
+                            }
+                            None => n.cross(&if n.x.abs() < 0.9 {
+                                Vector3::x()
+                            } else {
+                                Vector3::y()
+                            }),
+                        };
+                        let perp = r - n * r.dot(&n);
+                        if perp.norm() < 1e-9 * (1.0 + r.norm()) {
+                            return Err(
+                                check.err(key(k), "the reference must not be parallel to the axis")
+                            );
+                        }
+                        Ok(perp.normalize())
+                    };
+                    let (ua_local, ub_local) = (
+                        reference("parent_reference", j.parent_reference, na)?,
+                        reference("child_reference", j.child_reference, nb)?,
+                    );
+                    let ua: Vec<Quadratic> = match parent {
+                        None => ua_local.iter().map(|&x| Quadratic::constant(x)).collect(),
+                        Some(p) => mech.spatial[p]
+                            .vector([ua_local.x, ua_local.y, ua_local.z])
+                            .to_vec(),
+                    };
+                    let ub = cb.vector([ub_local.x, ub_local.y, ub_local.z]);
+                    let w = ub_local.cross(&nb);
+                    let wb = cb.vector([w.x, w.y, w.z]);
+                    let theta = sys.add_coordinates(&[0.0], vec![format!("{}.theta", j.name)]);
+                    debug_assert_eq!(theta, q0.len());
+                    q0.push(0.0);
+                    v0.push(0.0);
+                    let constraint = AugmentedAngle {
+                        name: format!("{} (angle)", j.name),
+                        theta,
+                        a: Quadratic::dot(&ua, &ub),
+                        b: Quadratic::dot(&ua, &wb),
+                    };
+                    let alpha = constraint.geometric_angle(&q0);
+                    let value = match j.angle {
+                        Some(given) => {
+                            check.finite(&key("angle"), given)?;
+                            if (given - alpha).sin().abs() + (1.0 - (given - alpha).cos()) > 1e-9 {
+                                return Err(check.err(key("angle"), format!("{given} rad does not match the poses, which give {alpha} rad (mod 2π)")));
+                            }
+                            given
+                        }
+                        None => alpha,
+                    };
+                    q0[theta] = value;
+                    // Θ̇ from the velocity form of the angle constraint: G_q v + G_Θ Θ̇ = 0.
+                    let mut g = crate::linalg::DenseMatrix::zeros(1, q0.len());
+                    constraint.jacobian(&q0, &mut g);
+                    let gv: f64 = (0..q0.len())
+                        .filter(|&k| k != theta)
+                        .map(|k| g.get(0, k) * v0[k])
+                        .sum();
+                    v0[theta] = -gv / g.get(0, theta);
+                    mech.angles.push(JointAngle {
+                        joint: j.name.clone(),
+                        coordinate: theta,
+                    });
+                    if let Some(f) = &j.friction {
+                        let laws = friction_laws(&check, &key("friction"), f)?;
+                        if !laws.is_empty() {
+                            sys.dissipators.push(Box::new(JointFriction {
+                                name: format!("{} friction", j.name),
+                                terms: vec![(theta, 1.0)],
+                                laws,
+                            }));
+                        }
+                    }
+                    if let Some(tau) = j.torque {
+                        sys.inputs.push(Box::new(PrescribedForce {
+                            name: format!("{} torque", j.name),
+                            coordinate: theta,
+                            law: TimeFunction::Constant(check.finite(&key("torque"), tau)?),
+                        }));
+                    }
+                    sys.constraints.push(Box::new(constraint));
+                } else {
+                    for (k, present) in [
+                        ("friction", j.friction.is_some()),
+                        ("torque", j.torque.is_some()),
+                        ("angle", j.angle.is_some()),
+                    ] {
+                        if present {
+                            return Err(check.err(
+                                key(k),
+                                "needs the joint's augmented angle: remove `augmented = false`",
+                            ));
+                        }
+                    }
+                }
                 sys.constraints.push(Box::new(revolute_axis(
                     &j.name,
                     &pa,
@@ -1695,15 +1826,36 @@ pub fn build(
         let key = |k: &str| format!("servos[{}].{k}", sv.name);
         let point: Vec<Quadratic> = match (&sv.body, &sv.particle) {
             (Some(b), None) => {
-                let i = body_index.get(b.as_str()).ok_or_else(|| {
+                let x = sv.point.clone();
+                if let Some(x) = &x {
+                    check.finite_all(&key("point"), x)?;
+                }
+                let dim_error = |d: usize, n: usize| {
                     check.err(
-                        key("body"),
-                        format!("no body named `{b}` (known: {})", known_bodies()),
+                        key("point"),
+                        format!("a point on `{b}` has {d} body-fixed coordinates, got {n}"),
                     )
-                })?;
-                let x = sv.point.unwrap_or([0.0, 0.0]);
-                check.finite_all(&key("point"), &x)?;
-                mech.bodies[*i].point(x).to_vec()
+                };
+                if let Some(i) = body_index.get(b.as_str()) {
+                    let x = x.unwrap_or(vec![0.0, 0.0]);
+                    let x: [f64; 2] = x.as_slice().try_into().map_err(|_| dim_error(2, x.len()))?;
+                    mech.bodies[*i].point(x).to_vec()
+                } else if let Some(body) = mech.spatial.iter().find(|s| &s.name == b) {
+                    let x = x.unwrap_or(vec![0.0; 3]);
+                    let x: [f64; 3] = x.as_slice().try_into().map_err(|_| dim_error(3, x.len()))?;
+                    body.point(x).to_vec()
+                } else {
+                    let spatial: Vec<&str> = mech.spatial.iter().map(|s| s.name.as_str()).collect();
+                    return Err(check.err(
+                        key("body"),
+                        format!(
+                            "no body named `{b}` (known: {}{}{})",
+                            known_bodies(),
+                            if spatial.is_empty() { "" } else { ", " },
+                            spatial.join(", ")
+                        ),
+                    ));
+                }
             }
             (None, Some(p)) => {
                 if sv.point.is_some() {
@@ -1756,6 +1908,7 @@ pub fn build(
     // The initial state must satisfy the constraints and their velocity form.
     let scale_q = q0.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
     let scale_v = v0.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
+    let n = sys.dim();
     let mut g = crate::linalg::DenseMatrix::zeros(sys.constraint_count(), n);
     sys.add_jacobian(&q0, 0, 0, &mut g);
     let phi = sys.constraint_values(&q0);

@@ -39,13 +39,19 @@ child = "b"
 child_point = [0.0, 0.0, 0.5]
 parent_axis = [1.0, 0.0, 0.0]
 child_axis = [1.0, 0.0, 0.0]
+friction = { d = 0.3 }
+torque = 0.7
 "#;
 
 #[test]
 fn every_spatial_constraint_satisfies_the_directionality_identity() {
     let s = from_text(SPATIAL);
     let sys = &s.mechanism.system;
-    assert_eq!(sys.constraint_count(), 6 + 6 + 3 + 5);
+    assert_eq!(
+        sys.constraint_count(),
+        6 + 6 + 3 + 5 + 1,
+        "rigidity, ball, hinge and its angle"
+    );
     let n = sys.dim();
     let mut rng = Rng::new(51);
     for c in &sys.constraints {
