@@ -17,7 +17,7 @@ use crate::model::damper::ViscousDamper;
 use crate::model::friction::{FrictionLaw, JointFriction};
 use crate::model::gravity::gravity;
 use crate::model::input::{PrescribedForce, TimeFunction};
-use crate::model::joint3::{revolute_axis, spherical};
+use crate::model::joint3::{prismatic, revolute_axis, spherical};
 use crate::model::particle::Particle;
 use crate::model::revolute::revolute;
 use crate::model::servo::{Actuator, PointServo};
@@ -1632,10 +1632,111 @@ pub fn build(
                     [&n1, &n2],
                 )));
             }
+            "prismatic" => {
+                let a = j.parent_axis.ok_or_else(|| {
+                    check.err(
+                        key("parent_axis"),
+                        "missing: a prismatic joint needs its sliding axis",
+                    )
+                })?;
+                check.finite_all(&key("parent_axis"), &a)?;
+                let na = Vector3::new(a[0], a[1], a[2]);
+                if na.norm() == 0.0 {
+                    return Err(check.err(key("parent_axis"), "the axis must not be zero"));
+                }
+                for (k, present) in [
+                    ("child_axis", j.child_axis.is_some()),
+                    ("angle", j.angle.is_some()),
+                    ("parent_reference", j.parent_reference.is_some()),
+                    ("child_reference", j.child_reference.is_some()),
+                ] {
+                    if present {
+                        return Err(check.err(key(k), "not used by a prismatic joint"));
+                    }
+                }
+                let na = na.normalize();
+                let helper = if na.x.abs() < 0.9 {
+                    Vector3::x()
+                } else {
+                    Vector3::y()
+                };
+                let m1 = na.cross(&helper).normalize();
+                let m2 = na.cross(&m1);
+                let parent_vector = |v: Vector3<f64>| -> Vec<Quadratic> {
+                    match parent {
+                        None => v.iter().map(|&x| Quadratic::constant(x)).collect(),
+                        Some(p) => mech.spatial[p].vector([v.x, v.y, v.z]).to_vec(),
+                    }
+                };
+                let axis_a = parent_vector(na);
+                let (n1, n2) = (parent_vector(m1), parent_vector(m2));
+                // Lock the relative orientation at its initial value.
+                let orientation: Vec<(Vec<Quadratic>, Vec<Quadratic>, f64)> =
+                    [(0, 1), (0, 2), (1, 2)]
+                        .iter()
+                        .map(|&(i, k)| {
+                            let (ui, uk) = (Vector3::ith(i, 1.0), Vector3::<f64>::ith(k, 1.0));
+                            let da = parent_vector(ui);
+                            let db = cb.vector([uk.x, uk.y, uk.z]).to_vec();
+                            let c = Quadratic::dot(&da, &db).value(&q0);
+                            (da, db, c)
+                        })
+                        .collect();
+                let slide = if j.augmented {
+                    // The slide s = (x_B − x_A)·n_A as a coordinate, for friction and forces.
+                    let offset: Vec<Quadratic> = pb
+                        .iter()
+                        .zip(&pa)
+                        .map(|(x, y)| x.clone().plus(&y.clone().scaled(-1.0)))
+                        .collect();
+                    let along = Quadratic::dot(&offset, &axis_a);
+                    let s = sys.add_coordinates(&[0.0], vec![format!("{}.s", j.name)]);
+                    debug_assert_eq!(s, q0.len());
+                    q0.push(0.0);
+                    v0.push(0.0);
+                    q0[s] = along.value(&q0);
+                    let mut g = vec![0.0; q0.len()];
+                    along.add_gradient(&q0, 1.0, &mut g);
+                    v0[s] = g.iter().zip(&v0).map(|(a, b)| a * b).sum();
+                    mech.angles.push(JointAngle {
+                        joint: j.name.clone(),
+                        coordinate: s,
+                    });
+                    if let Some(f) = &j.friction {
+                        let laws = friction_laws(&check, &key("friction"), f)?;
+                        if !laws.is_empty() {
+                            sys.dissipators.push(Box::new(JointFriction {
+                                name: format!("{} friction", j.name),
+                                terms: vec![(s, 1.0)],
+                                laws,
+                            }));
+                        }
+                    }
+                    if let Some(force) = j.torque {
+                        sys.inputs.push(Box::new(PrescribedForce {
+                            name: format!("{} force", j.name),
+                            coordinate: s,
+                            law: TimeFunction::Constant(check.finite(&key("torque"), force)?),
+                        }));
+                    }
+                    Some(s)
+                } else {
+                    None
+                };
+                sys.constraints.push(Box::new(prismatic(
+                    &j.name,
+                    &pa,
+                    &pb,
+                    &axis_a,
+                    [&n1, &n2],
+                    &orientation,
+                    slide,
+                )));
+            }
             other => {
                 return Err(check.err(
                     key("type"),
-                    format!("unknown spatial joint type `{other}` (known: spherical, revolute)"),
+                    format!("unknown spatial joint type `{other}` (known: spherical, revolute, prismatic)"),
                 ));
             }
         }

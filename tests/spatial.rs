@@ -8,7 +8,8 @@ use common::*;
 use servodyn::bem::{BemStepper, StepStart};
 use servodyn::linalg::DenseMatrix;
 
-/// Two spatial bodies: one on a spherical joint to the ground, one on a revolute joint to it.
+/// Three spatial bodies: on a spherical joint to the ground, a revolute joint (with its angle,
+/// friction and a torque), and a prismatic joint (with its slide, Coulomb friction and a force).
 const SPATIAL: &str = r#"
 gravity = [0.0, 0.0, -9.81]
 [time]
@@ -41,6 +42,21 @@ parent_axis = [1.0, 0.0, 0.0]
 child_axis = [1.0, 0.0, 0.0]
 friction = { d = 0.3 }
 torque = 0.7
+[[spatial_bodies]]
+name = "c"
+mass = 0.5
+euler = [0.01, 0.02, 0.03]
+position = [0.0, 0.0, -2.5]
+[[spatial_joints]]
+name = "slider"
+type = "prismatic"
+parent = "b"
+parent_point = [0.0, 0.0, -0.5]
+child = "c"
+child_point = [0.0, 0.0, 0.5]
+parent_axis = [0.0, 0.0, 1.0]
+friction = { law = "coulomb", coulomb = 0.5, smoothing = 0.01 }
+torque = 1.5
 "#;
 
 #[test]
@@ -49,8 +65,8 @@ fn every_spatial_constraint_satisfies_the_directionality_identity() {
     let sys = &s.mechanism.system;
     assert_eq!(
         sys.constraint_count(),
-        6 + 6 + 3 + 5 + 1,
-        "rigidity, ball, hinge and its angle"
+        3 * 6 + 3 + 5 + 1 + 6,
+        "rigidity, ball, hinge and its angle, slider and its slide"
     );
     let n = sys.dim();
     let mut rng = Rng::new(51);
@@ -188,4 +204,47 @@ fn the_heavy_top_conserves_energy_and_vertical_momentum() {
         (3.5..=4.5).contains(&ratio),
         "the axial drift is second order in Δt"
     );
+}
+
+/// A body sliding on a prismatic joint along a fixed incline under gravity: the slide
+/// coordinate s follows s(t) = ½ g sin β t², energy is conserved and the orientation locked.
+#[test]
+fn a_block_slides_down_a_frictionless_incline() {
+    let beta: f64 = 0.3;
+    let s = from_text(&format!(
+        r#"
+gravity = [0.0, 0.0, -9.81]
+[time]
+dt = 0.01
+end = 2.0
+[[spatial_bodies]]
+name = "block"
+mass = 1.0
+euler = [0.01, 0.02, 0.03]
+position = [0.0, 0.0, 0.0]
+rotation = [0.4, -0.2, 0.1]
+[[spatial_joints]]
+name = "rail"
+type = "prismatic"
+parent = "ground"
+child = "block"
+parent_axis = [{}, 0.0, {}]
+"#,
+        beta.cos(),
+        -beta.sin()
+    ));
+    let traj = run(&s);
+    let k = s.mechanism.angle("rail").unwrap().coordinate;
+    for (q, e) in traj.q.iter().zip(&traj.energy) {
+        let exact = 0.5 * 9.81 * beta.sin() * e.t * e.t;
+        assert!(
+            (q[k] - exact).abs() <= 1e-10 * (1.0 + exact),
+            "t = {}: s = {} vs {exact}",
+            e.t,
+            q[k]
+        );
+    }
+    let e = traj.energy_scale();
+    assert!(traj.max_abs_residual() <= 1e-12 * e);
+    assert!(traj.max_constraint_violation() <= 1e-10);
 }
