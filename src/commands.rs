@@ -102,16 +102,20 @@ pub fn load_and_run(path: &Path, set: &[String]) -> Result<Completed, Failure> {
 /// Runs a loaded scenario.
 pub fn run_scenario(scenario: Scenario) -> Result<Completed, Failure> {
     let m = &scenario.mechanism;
-    let trajectory = simulate(&m.system, m.q0.clone(), m.v0.clone(), scenario.grid, scenario.newton)
-        .map_err(|e| {
-            let mut msg = format!("{}: {}", scenario.file, e.error);
-            if !m.system.servos.is_empty() {
-                msg.push_str(
-                    "\nthe servo path may leave the mechanism's workspace or drive it into a singular configuration (check the path's points and times)",
-                );
-            }
-            Failure::Run(msg)
-        })?;
+    let trajectory = simulate(
+        &m.system,
+        m.q0.clone(),
+        m.v0.clone(),
+        scenario.grid,
+        scenario.newton,
+    )
+    .map_err(|e| {
+        let mut msg = format!("{}: {}", scenario.file, e.error);
+        if !m.system.servos.is_empty() {
+            msg.push_str(&servo_failure_hint(&scenario));
+        }
+        Failure::Run(msg)
+    })?;
     Ok(Completed {
         scenario,
         trajectory,
@@ -298,9 +302,7 @@ pub fn run(
         Err(e) => {
             let mut msg = format!("{}: {}", scenario.file, e.error);
             if !m.system.servos.is_empty() {
-                msg.push_str(
-                    "\nthe servo path may leave the mechanism's workspace or drive it into a singular configuration (check the path's points and times)",
-                );
+                msg.push_str(&servo_failure_hint(&scenario));
             }
             (*e.partial, Some(msg))
         }
@@ -1156,4 +1158,140 @@ pub fn figures(scenarios: &Path, out: &Path) -> Result<Vec<PathBuf>, Failure> {
     )
     .map_err(fail)?;
     Ok(written)
+}
+
+/// What a failed servo run means: the internal dynamics at the start if they are unstable,
+/// otherwise the workspace and singularities; and where to look further.
+fn servo_failure_hint(scn: &Scenario) -> String {
+    let m = &scn.mechanism;
+    let id = crate::analysis::internal_dynamics(
+        &m.system,
+        &m.q0,
+        &m.v0,
+        scn.grid.start,
+        scn.grid.dt,
+        scn.newton,
+    );
+    match id {
+        Ok(id) if id.verdict == crate::analysis::Verdict::Unstable => format!(
+            "\nthe internal dynamics of this servo problem are unstable (growth rate {:+.3} 1/s at the start): what the servo constraints leave free diverges, e.g. a servo point beyond the passive link's centre of percussion; run `servodyn check {}` (with the same --set options) for the analysis",
+            id.growth_rate, scn.file
+        ),
+        Ok(id) if id.coupling < 1e-6 => format!(
+            "\nthe actuators hardly move the servo point (coupling {:.1e}): a singular configuration; run `servodyn check {}`",
+            id.coupling, scn.file
+        ),
+        _ => format!(
+            "\nthe servo path may leave the mechanism's workspace or drive it into a singular configuration (check the path's points and times); `servodyn check {}` analyses the start",
+            scn.file
+        ),
+    }
+}
+
+/// The lines of `servodyn check`: the model, the consistent start, the internal dynamics of
+/// the servo problem and a verdict.
+pub fn check_lines(scn: &Scenario) -> Result<Vec<String>, Failure> {
+    let m = &scn.mechanism;
+    let sys = &m.system;
+    let mut out = model_lines(scn);
+    let (n, c) = (sys.dim(), sys.constraint_count());
+    out.push(format!(
+        "freedom    {} degrees of freedom (coordinates − constraints); {} servo equations, {} actuators",
+        n - c,
+        sys.servo_count(),
+        sys.actuators.len()
+    ));
+    if sys.servos.is_empty() {
+        out.push("verdict    no servo constraints: a forward simulation, nothing to follow".into());
+        return Ok(out);
+    }
+    let id = crate::analysis::internal_dynamics(
+        sys,
+        &m.q0,
+        &m.v0,
+        scn.grid.start,
+        scn.grid.dt,
+        scn.newton,
+    )
+    .map_err(|e| Failure::Run(format!("{}: the first step fails: {e}", scn.file)))?;
+    out.push(format!(
+        "internal   {} internal states (what the servo constraints leave free)",
+        id.dimension
+    ));
+    for (re, im) in &id.multipliers {
+        let r = (re * re + im * im).sqrt();
+        out.push(format!(
+            "           multiplier |μ| = {r:.9}, arg μ = {:.5} rad, rate ln|μ|/Δt = {:+.4} 1/s",
+            im.atan2(*re),
+            r.ln() / scn.grid.dt
+        ));
+    }
+    let horizon = scn.grid.steps as f64 * scn.grid.dt;
+    out.push(format!(
+        "growth     {:+.4} 1/s: a deviation is multiplied by e^(rate·T) = {:.3e} over the run's {horizon} s",
+        id.growth_rate,
+        (id.growth_rate * horizon).exp()
+    ));
+    out.push(format!(
+        "coupling   smallest/largest singular value of the servo/actuator coupling = {:.3e}{}",
+        id.coupling,
+        if id.coupling < 1e-6 {
+            " (singular: some actuator combination does not move the servo point)"
+        } else {
+            ""
+        }
+    ));
+    // Planar chains with a passive joint carrying the servo point's body: its stable range.
+    for sv in &scn.spec.servos {
+        let Some(body_name) = &sv.body else { continue };
+        let Some(body) = m.body(body_name) else {
+            continue;
+        };
+        let point = sv.point.clone().unwrap_or(vec![0.0, 0.0]);
+        for j in scn.spec.joints.iter().filter(|j| &j.child == body_name) {
+            let passive = m
+                .angle(&j.name)
+                .is_some_and(|a| !sys.actuators.iter().any(|x| x.coordinate == a.coordinate));
+            let xj = nalgebra::Vector2::new(j.child_point[0], j.child_point[1]);
+            let rc = xj.norm();
+            if !passive || rc == 0.0 || point.len() != 2 {
+                continue;
+            }
+            let inertia = body.euler[0] + body.euler[1];
+            let cop = (inertia + body.mass * rc * rc) / (body.mass * rc);
+            let towards = -xj / rc;
+            let xp = nalgebra::Vector2::new(point[0], point[1]);
+            let along = (xp - xj).dot(&towards);
+            let off = ((xp - xj) - towards * along).norm();
+            out.push(format!(
+                "passive    joint `{}` carries `{body_name}` freely: servo points on the line from the joint through the centre of mass are stable from the joint up to the centre of percussion, {cop:.4} m from the joint",
+                j.name
+            ));
+            out.push(format!(
+                "           the servo point of `{}` sits {along:.4} m along that line{} — {}",
+                sv.name,
+                if off > 1e-9 { format!(" and {off:.4} m off it") } else { String::new() },
+                if along < cop { "inside the stable range" } else { "beyond the centre of percussion: the internal dynamics are unstable (non-minimum phase)" }
+            ));
+        }
+    }
+    let words = match id.verdict {
+        crate::analysis::Verdict::Stable => "stable: deviations of the free motion decay; the path can be followed".to_string(),
+        crate::analysis::Verdict::Marginal => "marginal: the free motion oscillates without decay (no damping); the path can be followed, deviations persist".to_string(),
+        crate::analysis::Verdict::Unstable => format!(
+            "unstable: the free motion grows by e^({:.3} t); following the path forward in time fails once deviations grow (try a servo point nearer the passive joint, more friction, or a shorter manoeuvre)",
+            id.growth_rate
+        ),
+    };
+    out.push(format!("verdict    {words}"));
+    Ok(out)
+}
+
+/// `servodyn check`.
+pub fn check(path: &Path, set: &[String]) -> Result<(), Failure> {
+    let scn = scenario::load(path, set).map_err(|e| Failure::Input(e.to_string()))?;
+    for line in check_lines(&scn)? {
+        println!("{line}");
+    }
+    Ok(())
 }

@@ -8,6 +8,7 @@
 
 #![warn(missing_docs)]
 
+pub mod analysis;
 pub mod bem;
 pub mod bench;
 pub mod boxqp;

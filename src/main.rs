@@ -147,6 +147,23 @@ reports the largest deviation of each servo point from its path."
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Analyse a servo problem without running it: can its path be followed?
+    #[command(
+        long_about = "Print the model, the consistent start, the degrees of freedom, \
+servo equations against actuators, and the internal dynamics of the servo problem: the \
+multipliers of the one-step map of the BEM scheme restricted to the constraints (what the servo \
+constraints leave free), their growth rate ln|μ|/Δt and what it does to a deviation over the \
+run, the smallest singular value of the servo/actuator coupling, and for a passive joint \
+carrying the servo point's link the stable range of servo points (up to the link's centre of \
+percussion). Ends with a verdict: stable, marginal or unstable."
+    )]
+    Check {
+        /// The scenario file (TOML).
+        scenario: PathBuf,
+        /// Override a scenario key (see `run --help`). Repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
     /// Time the BEM step: an N-link pendulum chain for several N, and a servo problem.
     #[command(
         long_about = "Time the BEM step and print one row per case: microseconds per \
@@ -291,6 +308,7 @@ fn main() -> ExitCode {
             out,
             set,
         } => commands::replay(&scenario, &torques, &out, &set, opts),
+        Command::Check { scenario, set } => commands::check(&scenario, &set),
         Command::Bench {
             sizes,
             servo,

@@ -400,8 +400,10 @@ pub struct WaypointSpec {
 pub struct ActuatorSpec {
     /// Name used in messages and output.
     pub name: String,
-    /// The `[[actuators]]` key `joint` (see `trajectories/README.md`).
-    pub joint: String,
+    /// The joint whose augmented angle (or slide) the actuator drives.
+    pub joint: Option<String>,
+    /// Instead of `joint`: a coordinate by name, e.g. `mass.x` (a particle coordinate).
+    pub coordinate: Option<String>,
     /// Torque bounds: `limit = 500.0` for ±500 N m, or `limit = [lo, hi]`.
     pub limit: Option<LimitSpec>,
 }
@@ -1871,23 +1873,47 @@ pub fn build(
     // Servo constraints and actuators.
     for a in &spec.actuators {
         let key = format!("actuators[{}].joint", a.name);
-        let angle = mech.angle(&a.joint).ok_or_else(|| {
-            let known: Vec<&str> = mech.angles.iter().map(|x| x.joint.as_str()).collect();
-            check.err(
-                &key,
-                format!(
-                    "no joint with an augmented angle named `{}` (known: {})",
-                    a.joint,
-                    known.join(", ")
-                ),
-            )
-        })?;
-        if sys
-            .actuators
-            .iter()
-            .any(|x| x.coordinate == angle.coordinate)
-        {
-            return Err(check.err(&key, format!("joint `{}` has two actuators", a.joint)));
+        let (coordinate, what) = match (&a.joint, &a.coordinate) {
+            (Some(joint), None) => {
+                let angle = mech.angle(joint).ok_or_else(|| {
+                    let known: Vec<&str> = mech.angles.iter().map(|x| x.joint.as_str()).collect();
+                    check.err(
+                        &key,
+                        format!(
+                            "no joint with an augmented angle named `{joint}` (known: {})",
+                            known.join(", ")
+                        ),
+                    )
+                })?;
+                (angle.coordinate, format!("joint `{joint}`"))
+            }
+            (None, Some(name)) => {
+                let index = sys
+                    .coordinate_names
+                    .iter()
+                    .position(|c| c == name)
+                    .ok_or_else(|| {
+                        check.err(
+                            format!("actuators[{}].coordinate", a.name),
+                            format!(
+                                "no coordinate named `{name}` (e.g. {})",
+                                sys.coordinate_names
+                                    .iter()
+                                    .take(4)
+                                    .cloned()
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
+                            ),
+                        )
+                    })?;
+                (index, format!("coordinate `{name}`"))
+            }
+            _ => {
+                return Err(check.err(&key, "give exactly one of `joint` and `coordinate`"));
+            }
+        };
+        if sys.actuators.iter().any(|x| x.coordinate == coordinate) {
+            return Err(check.err(&key, format!("{what} has two actuators")));
         }
         let limit_key = format!("actuators[{}].limit", a.name);
         let limit = match a.limit {
@@ -1919,7 +1945,7 @@ pub fn build(
         };
         sys.actuators.push(Actuator {
             name: a.name.clone(),
-            coordinate: angle.coordinate,
+            coordinate,
             limit,
         });
     }

@@ -895,3 +895,44 @@ fn an_occupied_output_directory_is_refused_unless_forced() {
     let after = std::fs::read_to_string(dir.join("out/states.csv")).unwrap();
     assert_eq!(after.lines().count(), 1 + 101);
 }
+
+#[test]
+fn a_servo_point_beyond_the_centre_of_percussion_is_predicted_and_explained() {
+    let scenario = manifest_path("trajectories/three_bar.toml");
+    let set = "servos.com3.point=[0.0, 1.5]";
+    let out = bin()
+        .arg("check")
+        .arg(&scenario)
+        .args(["--set", set])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains("verdict    unstable") && text.contains("centre of percussion, 5.6787 m"),
+        "{text}"
+    );
+    let dir = scratch("unstable");
+    let o = run_with(&dir, &scenario, &["--set", set]);
+    assert_eq!(o.code, 4, "{}", o.stderr);
+    assert!(
+        o.stderr
+            .contains("internal dynamics of this servo problem are unstable"),
+        "{}",
+        o.stderr
+    );
+    assert!(o.stderr.contains("servodyn check"), "{}", o.stderr);
+    assert!(
+        o.stderr.contains("Newton failed at step") && o.stderr.contains("t = "),
+        "{}",
+        o.stderr
+    );
+    assert!(dir.join("out/PARTIAL.txt").exists());
+    // The shipped scenario is stable, and check says so.
+    let out = bin().arg("check").arg(&scenario).output().unwrap();
+    assert!(String::from_utf8_lossy(&out.stdout).contains("verdict    stable"));
+}
