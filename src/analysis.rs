@@ -198,3 +198,27 @@ pub fn internal_dynamics(
         verdict,
     })
 }
+
+/// Growth rate and coupling at every state of a run (each from a step out of that state);
+/// `None` where the analysis fails (e.g. the last states of a failed run).
+pub fn along_run(
+    system: &System,
+    traj: &crate::simulate::Trajectory,
+    dt: f64,
+    settings: NewtonSettings,
+) -> Vec<Option<(f64, f64)>> {
+    traj.q
+        .iter()
+        .zip(&traj.v)
+        .zip(&traj.energy)
+        .map(|((q, v), e)| {
+            internal_dynamics(system, q, v, e.t, dt, settings)
+                .ok()
+                .map(|id| (id.growth_rate, id.coupling))
+        })
+        .collect()
+}
+
+/// Problems up to this many unknowns get the analysis at every state of a run (it costs
+/// about 2n residuals and one dense factorisation per state).
+pub const ALONG_RUN_LIMIT: usize = 400;

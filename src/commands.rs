@@ -59,14 +59,62 @@ impl Completed {
         Summary::of(m, &m.system.servos, &self.trajectory, self.scenario.grid.dt)
     }
 
-    /// `states.csv`, `energy.csv` and, with actuators, `torques.csv`.
+    /// The summary line on the internal dynamics of a servo run, if analysed.
+    pub fn internal_line(&self) -> Option<String> {
+        let series = self.internal_dynamics()?;
+        let start = series.first().copied().flatten()?;
+        let known: Vec<(f64, f64)> = series.iter().flatten().copied().collect();
+        let max_growth = known.iter().map(|x| x.0).fold(f64::NEG_INFINITY, f64::max);
+        let min_coupling = known.iter().map(|x| x.1).fold(f64::INFINITY, f64::min);
+        let word = |g: f64| {
+            if g * self.scenario.grid.dt > 1e-6 {
+                "unstable"
+            } else if g * self.scenario.grid.dt < -1e-6 {
+                "stable"
+            } else {
+                "marginal"
+            }
+        };
+        Some(format!(
+            "internal   growth rate {:+.4} 1/s at the start ({}), at most {:+.4} 1/s along the run ({}); coupling down to {min_coupling:.3e}",
+            start.0,
+            word(start.0),
+            max_growth,
+            word(max_growth)
+        ))
+    }
+
+    /// The internal-dynamics growth rate and coupling at every state of a servo run (small
+    /// problems only, see [`crate::analysis::ALONG_RUN_LIMIT`]).
+    pub fn internal_dynamics(&self) -> Option<Vec<Option<(f64, f64)>>> {
+        let sys = &self.scenario.mechanism.system;
+        let unknowns = sys.dim() + sys.constraint_count() + sys.actuators.len();
+        (!sys.servos.is_empty() && unknowns <= crate::analysis::ALONG_RUN_LIMIT).then(|| {
+            crate::analysis::along_run(
+                sys,
+                &self.trajectory,
+                self.scenario.grid.dt,
+                self.scenario.newton,
+            )
+        })
+    }
+
+    /// `states.csv` (with the internal-dynamics columns `internal_growth` [1/s] and
+    /// `coupling` for servo runs), `energy.csv` and, with actuators, `torques.csv`.
     pub fn files(&self) -> Result<Vec<(String, Vec<u8>)>, Failure> {
         let m = &self.scenario.mechanism;
+        let mut states = states_table(m, &m.system.servos, &self.trajectory);
+        if let Some(series) = self.internal_dynamics() {
+            states
+                .header
+                .extend(["internal_growth".to_string(), "coupling".to_string()]);
+            for (row, value) in states.rows.iter_mut().zip(series) {
+                let (g, c) = value.unwrap_or((f64::NAN, f64::NAN));
+                row.extend([g, c]);
+            }
+        }
         let mut tables = vec![
-            (
-                "states.csv",
-                states_table(m, &m.system.servos, &self.trajectory),
-            ),
+            ("states.csv", states),
             ("energy.csv", energy_table(&self.trajectory)),
         ];
         if !m.system.actuators.is_empty() {
@@ -112,7 +160,7 @@ pub fn run_scenario(scenario: Scenario) -> Result<Completed, Failure> {
     .map_err(|e| {
         let mut msg = format!("{}: {}", scenario.file, e.error);
         if !m.system.servos.is_empty() {
-            msg.push_str(&servo_failure_hint(&scenario));
+            msg.push_str(&servo_failure_hint(&scenario, &e.partial));
         }
         Failure::Run(msg)
     })?;
@@ -302,7 +350,7 @@ pub fn run(
         Err(e) => {
             let mut msg = format!("{}: {}", scenario.file, e.error);
             if !m.system.servos.is_empty() {
-                msg.push_str(&servo_failure_hint(&scenario));
+                msg.push_str(&servo_failure_hint(&scenario, &e.partial));
             }
             (*e.partial, Some(msg))
         }
@@ -323,6 +371,7 @@ pub fn run(
         for line in model_lines(&done.scenario)
             .into_iter()
             .chain(done.summary().lines())
+            .chain(done.internal_line())
         {
             println!("{line}");
         }
@@ -1137,6 +1186,41 @@ pub fn figures(scenarios: &Path, out: &Path) -> Result<Vec<PathBuf>, Failure> {
     )
     .map_err(fail)?;
 
+    // A path that can be followed next to one that cannot: the servo point at link 3's
+    // centre of mass, and beyond its centre of percussion.
+    let three_bar = scenarios.join("three_bar.toml");
+    let passive_angle = |point: f64| -> Result<Series, Failure> {
+        let set = [format!("servos.com3.point=[0.0, {point}]")];
+        let scn = scenario::load(&three_bar, &set).map_err(|e| Failure::Input(e.to_string()))?;
+        let m = &scn.mechanism;
+        let traj = match simulate(&m.system, m.q0.clone(), m.v0.clone(), scn.grid, scn.newton) {
+            Ok(t) => t,
+            Err(e) => *e.partial,
+        };
+        let k = m
+            .angle("joint3")
+            .ok_or_else(|| Failure::Input("three_bar.toml has no joint3".into()))?
+            .coordinate;
+        Ok(Series {
+            label: format!("servo point {:.2} m from joint 3", point + 4.25),
+            points: traj
+                .q
+                .iter()
+                .zip(&traj.energy)
+                .map(|(q, e)| (e.t, q[k].to_degrees()))
+                .collect(),
+            color: if point < 1.43 { 0 } else { 1 },
+            dashed: false,
+        })
+    };
+    coordinate_figure(
+        &file("three_bar_diverging.png"),
+        "Three-bar: passive joint angle, servo point inside and beyond the CoP",
+        "Θ3 [deg]",
+        vec![passive_angle(0.0)?, passive_angle(1.5)?],
+    )
+    .map_err(fail)?;
+
     // Torque limits that bite: limited against unlimited.
     let limited_file = scenarios.join("three_bar_limited.toml");
     let mut runs = damping_runs(&limited_file, &[], &[3000.0], false)?;
@@ -1160,32 +1244,73 @@ pub fn figures(scenarios: &Path, out: &Path) -> Result<Vec<PathBuf>, Failure> {
     Ok(written)
 }
 
-/// What a failed servo run means: the internal dynamics at the start if they are unstable,
-/// otherwise the workspace and singularities; and where to look further.
-fn servo_failure_hint(scn: &Scenario) -> String {
+/// What a failed servo run means, from the internal dynamics at the start and at the last
+/// state reached: unstable internal dynamics, a singular servo/actuator coupling (with the
+/// actuated joints that are nearly straight or folded), or else the workspace; and where to
+/// look further.
+fn servo_failure_hint(scn: &Scenario, partial: &Trajectory) -> String {
     let m = &scn.mechanism;
-    let id = crate::analysis::internal_dynamics(
-        &m.system,
-        &m.q0,
-        &m.v0,
-        scn.grid.start,
-        scn.grid.dt,
-        scn.newton,
+    let analyse = |q: &[f64], v: &[f64], t: f64| {
+        crate::analysis::internal_dynamics(&m.system, q, v, t, scn.grid.dt, scn.newton).ok()
+    };
+    let start = analyse(&m.q0, &m.v0, scn.grid.start);
+    // The latest state (of the last few) from which the analysis's own step still converges.
+    let (last, last_t, last_q) = (0..partial.len().min(6))
+        .map(|back| partial.len() - 1 - back)
+        .find_map(|n| {
+            let t = partial.energy[n].t;
+            analyse(&partial.q[n], &partial.v[n], t).map(|id| (Some(id), t, partial.q[n].clone()))
+        })
+        .unwrap_or((None, scn.grid.start, m.q0.clone()));
+    let check = format!(
+        "run `servodyn check {}` (with the same --set options) for the analysis",
+        scn.file
     );
-    match id {
-        Ok(id) if id.verdict == crate::analysis::Verdict::Unstable => format!(
-            "\nthe internal dynamics of this servo problem are unstable (growth rate {:+.3} 1/s at the start): what the servo constraints leave free diverges, e.g. a servo point beyond the passive link's centre of percussion; run `servodyn check {}` (with the same --set options) for the analysis",
-            id.growth_rate, scn.file
-        ),
-        Ok(id) if id.coupling < 1e-6 => format!(
-            "\nthe actuators hardly move the servo point (coupling {:.1e}): a singular configuration; run `servodyn check {}`",
-            id.coupling, scn.file
-        ),
-        _ => format!(
-            "\nthe servo path may leave the mechanism's workspace or drive it into a singular configuration (check the path's points and times); `servodyn check {}` analyses the start",
-            scn.file
-        ),
+    if let Some(id) = start
+        .as_ref()
+        .filter(|id| id.verdict == crate::analysis::Verdict::Unstable)
+    {
+        return format!(
+            "\nthe internal dynamics of this servo problem are unstable (growth rate {:+.3} 1/s at the start): what the servo constraints leave free diverges, e.g. a servo point beyond the passive link's centre of percussion; {check}",
+            id.growth_rate
+        );
     }
+    let coupling = last.as_ref().map_or(f64::NAN, |id| id.coupling);
+    if coupling < 1e-2 {
+        let q = &last_q;
+        let bent: Vec<String> = m
+            .angles
+            .iter()
+            .filter_map(|joint| {
+                let theta = q[joint.coordinate];
+                let off = theta.sin().abs().asin().to_degrees();
+                (off < 10.0).then(|| format!("`{}` at {:.1}°", joint.joint, theta.to_degrees()))
+            })
+            .collect();
+        let which = if bent.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " (joints nearly straight or folded: {}; links in line: the servo point is reaching the edge of the workspace)",
+                bent.join(", ")
+            )
+        };
+        return format!(
+            "\nat t = {last_t:.4} s the actuators hardly move the servo point any more (servo/actuator coupling {coupling:.1e}, a singular configuration){which}; {check}"
+        );
+    }
+    if let Some(id) = last
+        .as_ref()
+        .filter(|id| id.verdict == crate::analysis::Verdict::Unstable)
+    {
+        return format!(
+            "\nat t = {last_t:.4} s the internal dynamics have become unstable (growth rate {:+.3} 1/s): the mechanism is being pulled out of shape, e.g. the servo point is leaving the workspace; {check}",
+            id.growth_rate
+        );
+    }
+    format!(
+        "\nthe servo path may leave the mechanism's workspace or drive it into a singular configuration (check the path's points and times); {check}"
+    )
 }
 
 /// The lines of `servodyn check`: the model, the consistent start, the internal dynamics of

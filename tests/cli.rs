@@ -414,7 +414,7 @@ fn servo_run_writes_torques_named_by_actuator() {
             .lines()
             .next()
             .unwrap()
-            .ends_with("com3.target_x,com3.target_y,com3.error")
+            .ends_with("com3.target_x,com3.target_y,com3.error,internal_growth,coupling")
     );
 }
 
