@@ -75,13 +75,27 @@ impl Completed {
                 "marginal"
             }
         };
-        Some(format!(
+        let mut line = format!(
             "internal   growth rate {:+.4} 1/s at the start ({}), at most {:+.4} 1/s along the run ({}); coupling down to {min_coupling:.3e}",
             start.0,
             word(start.0),
             max_growth,
             word(max_growth)
-        ))
+        );
+        if word(max_growth) == "unstable" {
+            let t = series
+                .iter()
+                .zip(&self.trajectory.energy)
+                .find(|(x, _)| x.is_some_and(|x| word(x.0) == "unstable"))
+                .map_or(0.0, |(_, e)| e.t);
+            line.push_str(&format!(
+                "\nwarning    the internal dynamics turn unstable from t = {t:.4} s: deviations from this motion grow (see `servodyn check`)"
+            ));
+        }
+        if min_coupling < 1e-2 {
+            line.push_str("\nwarning    the servo/actuator coupling gets small: the mechanism nears a singular configuration");
+        }
+        Some(line)
     }
 
     /// The internal-dynamics growth rate and coupling at every state of a servo run (small
@@ -1402,7 +1416,7 @@ pub fn check_lines(scn: &Scenario) -> Result<Vec<String>, Failure> {
     }
     let words = match id.verdict {
         crate::analysis::Verdict::Stable => "stable: deviations of the free motion decay; the path can be followed".to_string(),
-        crate::analysis::Verdict::Marginal => "marginal: the free motion oscillates without decay (no damping); the path can be followed, deviations persist".to_string(),
+        crate::analysis::Verdict::Marginal => "marginally stable: the free motion oscillates without decay (no damping); the path can be followed, deviations persist".to_string(),
         crate::analysis::Verdict::Unstable => format!(
             "unstable: the free motion grows by e^({:.3} t); following the path forward in time fails once deviations grow (try a servo point nearer the passive joint, more friction, or a shorter manoeuvre)",
             id.growth_rate

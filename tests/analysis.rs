@@ -121,6 +121,24 @@ fn the_verdict_flips_at_the_centre_of_percussion() {
             x += step;
         }
         let (a, b) = (last_stable.unwrap(), first_unstable.unwrap());
+        // The runs agree: the last stable point runs through, the first unstable one diverges.
+        let d: Vec<String> = (1..=3)
+            .map(|j| format!("joints.joint{j}.friction.d={damping}"))
+            .collect();
+        let outcome = |distance: f64| {
+            let mut set: Vec<String> = d.clone();
+            set.push(format!("servos.com3.point=[0.0, {}]", distance - r));
+            let refs: Vec<&str> = set.iter().map(String::as_str).collect();
+            let s = shipped("three_bar.toml", &refs);
+            let m = &s.mechanism;
+            servodyn::simulate::simulate(&m.system, m.q0.clone(), m.v0.clone(), s.grid, s.newton)
+                .is_ok()
+        };
+        assert!(outcome(a), "d = {damping}: the run at {a} m fails");
+        assert!(
+            !outcome(b),
+            "d = {damping}: the run at {b} m does not diverge"
+        );
         eprintln!(
             "d = {damping}: stable up to {a} m, unstable from {b} m; centre of percussion {cop:.4} m"
         );
