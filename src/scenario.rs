@@ -1392,23 +1392,16 @@ pub fn build(
         v0[theta] = rate;
         sys.constraints.push(Box::new(constraint));
 
-        if let Some(f) = &j.friction {
-            let laws = friction_laws(&check, &key("friction"), f)?;
-            if !laws.is_empty() {
-                sys.dissipators.push(Box::new(JointFriction {
-                    name: format!("{} friction", j.name),
-                    terms: vec![(theta, 1.0)],
-                    laws,
-                }));
-            }
-        }
-        if let Some(tau) = j.torque {
-            sys.inputs.push(Box::new(PrescribedForce {
-                name: format!("{} torque", j.name),
-                coordinate: theta,
-                law: TimeFunction::Constant(check.finite(&key("torque"), tau)?),
-            }));
-        }
+        joint_loads(
+            &check,
+            &key,
+            &j.name,
+            theta,
+            j.friction.as_ref(),
+            j.torque,
+            "torque",
+            &mut sys,
+        )?;
     }
 
     // Spatial bodies and joints.
@@ -1594,23 +1587,16 @@ pub fn build(
                         joint: j.name.clone(),
                         coordinate: theta,
                     });
-                    if let Some(f) = &j.friction {
-                        let laws = friction_laws(&check, &key("friction"), f)?;
-                        if !laws.is_empty() {
-                            sys.dissipators.push(Box::new(JointFriction {
-                                name: format!("{} friction", j.name),
-                                terms: vec![(theta, 1.0)],
-                                laws,
-                            }));
-                        }
-                    }
-                    if let Some(tau) = j.torque {
-                        sys.inputs.push(Box::new(PrescribedForce {
-                            name: format!("{} torque", j.name),
-                            coordinate: theta,
-                            law: TimeFunction::Constant(check.finite(&key("torque"), tau)?),
-                        }));
-                    }
+                    joint_loads(
+                        &check,
+                        &key,
+                        &j.name,
+                        theta,
+                        j.friction.as_ref(),
+                        j.torque,
+                        "torque",
+                        &mut sys,
+                    )?;
                     sys.constraints.push(Box::new(constraint));
                 } else {
                     for (k, present) in [
@@ -1704,23 +1690,16 @@ pub fn build(
                         joint: j.name.clone(),
                         coordinate: s,
                     });
-                    if let Some(f) = &j.friction {
-                        let laws = friction_laws(&check, &key("friction"), f)?;
-                        if !laws.is_empty() {
-                            sys.dissipators.push(Box::new(JointFriction {
-                                name: format!("{} friction", j.name),
-                                terms: vec![(s, 1.0)],
-                                laws,
-                            }));
-                        }
-                    }
-                    if let Some(force) = j.torque {
-                        sys.inputs.push(Box::new(PrescribedForce {
-                            name: format!("{} force", j.name),
-                            coordinate: s,
-                            law: TimeFunction::Constant(check.finite(&key("torque"), force)?),
-                        }));
-                    }
+                    joint_loads(
+                        &check,
+                        &key,
+                        &j.name,
+                        s,
+                        j.friction.as_ref(),
+                        j.torque,
+                        "force",
+                        &mut sys,
+                    )?;
                     Some(s)
                 } else {
                     None
@@ -2150,6 +2129,38 @@ pub fn build(
     mech.q0 = q0;
     mech.v0 = v0;
     Ok((mech, grid, newton))
+}
+
+/// Friction laws and a prescribed torque (or, on a slide, a force) on a joint's coordinate.
+#[allow(clippy::too_many_arguments)]
+fn joint_loads(
+    check: &Check,
+    key: &dyn Fn(&str) -> String,
+    joint: &str,
+    coordinate: usize,
+    friction: Option<&FrictionSpec>,
+    torque: Option<f64>,
+    what: &str,
+    sys: &mut System,
+) -> Result<(), ScenarioError> {
+    if let Some(f) = friction {
+        let laws = friction_laws(check, &key("friction"), f)?;
+        if !laws.is_empty() {
+            sys.dissipators.push(Box::new(JointFriction {
+                name: format!("{joint} friction"),
+                terms: vec![(coordinate, 1.0)],
+                laws,
+            }));
+        }
+    }
+    if let Some(value) = torque {
+        sys.inputs.push(Box::new(PrescribedForce {
+            name: format!("{joint} {what}"),
+            coordinate,
+            law: TimeFunction::Constant(check.finite(&key("torque"), value)?),
+        }));
+    }
+    Ok(())
 }
 
 /// The friction laws of a joint's `friction` table; viscous friction with d = 0 gives none.
