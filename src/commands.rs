@@ -871,9 +871,7 @@ fn draw_comparison(
             labelled,
         )
     }));
-    // Stroboscopic pictures show planar mechanisms.
-    let planar = !labelled[0].mechanism.bodies.is_empty();
-    for (run, setting) in labelled.iter().zip(settings).filter(|_| planar) {
+    for (run, setting) in labelled.iter().zip(settings) {
         jobs.push(Box::new(move || {
             strobe_figure(&out.join(format!("strobe_{setting}.png")), name, run, 12)
         }));
@@ -1197,6 +1195,13 @@ pub fn figures(scenarios: &Path, out: &Path) -> Result<Vec<PathBuf>, Failure> {
         &file("spatial_arm_energy.png"),
         "Spatial arm: energy balance",
         &labelled,
+    )
+    .map_err(fail)?;
+    strobe_figure(
+        &file("spatial_arm_strobe.png"),
+        "Spatial arm",
+        &labelled[1],
+        12,
     )
     .map_err(fail)?;
 

@@ -150,21 +150,44 @@ pub fn strobe_figure(
         .collect();
     pictures.push(mech.frame(traj.q.last().expect("a run has a first state")));
     let (mut target, mut followed) = (Vec::new(), Vec::new());
-    if let Some(s) = mech.system.servos.first().filter(|s| s.rows() == 2) {
+    let to_screen = |x: &[f64]| match x.len() {
+        2 => Some((x[0], x[1])),
+        3 => Some(crate::mechanism::view(&nalgebra::Vector3::new(
+            x[0], x[1], x[2],
+        ))),
+        _ => None,
+    };
+    if let Some(s) = mech.system.servos.first() {
         for (q, e) in traj.q.iter().zip(&traj.energy) {
-            let t = s.target(e.t).value;
-            target.push((t[0], t[1]));
-            let y = s.output(q);
-            followed.push((y[0], y[1]));
+            if let (Some(t), Some(y)) = (to_screen(&s.target(e.t).value), to_screen(&s.output(q))) {
+                target.push(t);
+                followed.push(y);
+            }
         }
     }
+    let spatial = !mech.spatial.is_empty();
     strobe(
         path,
         &Strobe {
-            title: format!("{title} ({})", run.label),
+            title: if spatial {
+                format!(
+                    "{title} ({}; view from azimuth 45°, elevation 30°)",
+                    run.label
+                )
+            } else {
+                format!("{title} ({})", run.label)
+            },
             frames: pictures,
             target,
             followed,
+            axes: if spatial {
+                (
+                    "in the view plane, horizontal [m]".into(),
+                    "in the view plane, vertical [m]".into(),
+                )
+            } else {
+                ("x [m]".into(), "y [m]".into())
+            },
         },
     )
 }

@@ -6,6 +6,15 @@ use crate::model::body::PlanarBody;
 use crate::model::body3::SpatialBody;
 use crate::model::particle::Particle;
 
+/// The oblique view of spatial mechanisms in pictures: seen from azimuth 45°, elevation 30°
+/// (screen x to the right, screen y up, z vertical).
+pub fn view(p: &nalgebra::Vector3<f64>) -> (f64, f64) {
+    let (az, el) = (45f64.to_radians(), 30f64.to_radians());
+    let right = -az.sin() * p.x + az.cos() * p.y;
+    let depth = az.cos() * p.x + az.sin() * p.y;
+    (right, -el.sin() * depth + el.cos() * p.z)
+}
+
 /// An augmented joint angle Θ and the joint it belongs to.
 #[derive(Debug, Clone)]
 pub struct JointAngle {
@@ -97,6 +106,20 @@ impl Mechanism {
                     .collect();
                 out.push((i, points));
             }
+        }
+        // Spatial bodies: the equivalent uniform bar along the axis of the largest Euler
+        // value (E_long = M l²/12), in the oblique view of [`view`].
+        for (i, b) in self.spatial.iter().enumerate() {
+            let axis = (0..3)
+                .max_by(|&a, &c| b.euler[a].total_cmp(&b.euler[c]))
+                .unwrap_or(2);
+            let half = 0.5 * (12.0 * b.euler[axis] / b.mass).sqrt();
+            let end = |sgn: f64| {
+                let mut x = [0.0; 3];
+                x[axis] = sgn * half;
+                view(&b.point_position(q, x))
+            };
+            out.push((self.bodies.len() + i, vec![end(-1.0), end(1.0)]));
         }
         out
     }

@@ -205,6 +205,8 @@ pub struct Strobe {
     pub target: Vec<(f64, f64)>,
     /// The path of the servo point (may be empty).
     pub followed: Vec<(f64, f64)>,
+    /// Axis labels (x, y) with units.
+    pub axes: (String, String),
 }
 
 /// Draws a stroboscopic picture as a PNG at `path` (written atomically).
@@ -245,8 +247,8 @@ pub fn strobe(path: &Path, s: &Strobe) -> Result<(), String> {
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
-            .x_desc("x [m]")
-            .y_desc("y [m]")
+            .x_desc(s.axes.0.as_str())
+            .y_desc(s.axes.1.as_str())
             .x_label_formatter(&tick)
             .y_label_formatter(&tick)
             .label_style(("sans-serif", 15))
