@@ -116,19 +116,30 @@ impl Potential for PointSpring {
         if self.rest != 0.0 {
             // ∂σ/∂q₁ = k L0/(r₀ + r₁)² · ∇c(q₁)/(2 r₁)
             let w = self.k * self.rest / ((r0 + r1) * (r0 + r1) * 2.0 * r1);
-            let n = q0.len();
-            let (mut gm, mut g1) = (vec![0.0; n], vec![0.0; n]);
-            self.square.add_gradient(&Mid(q0, q1), 1.0, &mut gm);
-            self.square.add_gradient(q1, 1.0, &mut g1);
+            // Gradients on the spring's few coordinates only (no n-vector per iteration).
             let support: Vec<usize> = {
                 let mut s: Vec<usize> = self.square.support().collect();
                 s.sort_unstable();
                 s.dedup();
                 s
             };
-            for &i in &support {
-                for &j in &support {
-                    sink.add(i, j, w * gm[i] * g1[j]);
+            let local = |q: &dyn Fn(usize) -> f64| -> Vec<f64> {
+                let mut g = vec![0.0; support.len()];
+                let at = |k: usize| support.binary_search(&k).expect("in the support");
+                for &(k, c) in &self.square.linear {
+                    g[at(k)] += c;
+                }
+                for &(i, j, h) in &self.square.bilinear {
+                    g[at(i)] += h * q(j);
+                    g[at(j)] += h * q(i);
+                }
+                g
+            };
+            let gm = local(&|k| 0.5 * (q0[k] + q1[k]));
+            let g1 = local(&|k| q1[k]);
+            for (a, &i) in support.iter().enumerate() {
+                for (b, &j) in support.iter().enumerate() {
+                    sink.add(i, j, w * gm[a] * g1[b]);
                 }
             }
         }
