@@ -385,7 +385,14 @@ impl<'s> BemStepper<'s> {
                 factorisations += 1;
             }
             last_fresh = refactor;
-            let dx = if factored { newton.solve(&r) } else { None };
+            let mut dx = if factored { newton.solve(&r) } else { None };
+            if dx.is_none() && !refactor {
+                // A kept factorisation that no longer solves: factorise afresh once.
+                factored = newton.factor(&mut |sink| self.assemble_into(start, &x, sink));
+                factorisations += 1;
+                last_fresh = true;
+                dx = if factored { newton.solve(&r) } else { None };
+            }
             self.newton = Some(newton);
             self.factored_dt = factored.then_some(start.dt);
             let Some(dx) = dx else {
