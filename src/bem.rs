@@ -93,6 +93,34 @@ pub struct StepSolution {
     pub residual: f64,
 }
 
+impl StepSolution {
+    /// The solution from the converged unknowns x = [q_{n+1}, λ̄, μ] of a step with `n`
+    /// coordinates and `m` constraints; v_{n+1} = 2(q_{n+1} − q_n)/Δt − v_n (eq. 4).
+    pub fn from_unknowns(
+        start: &StepStart,
+        x: &[f64],
+        (n, m): (usize, usize),
+        saturated: Vec<bool>,
+        (iterations, factorisations): (usize, usize),
+        residual: f64,
+    ) -> Self {
+        let q = x[..n].to_vec();
+        let v = (0..n)
+            .map(|i| 2.0 * (q[i] - start.q[i]) / start.dt - start.v[i])
+            .collect();
+        Self {
+            q,
+            v,
+            lambda: x[n..n + m].to_vec(),
+            mu: x[n + m..].to_vec(),
+            saturated,
+            iterations,
+            factorisations,
+            residual,
+        }
+    }
+}
+
 /// State at t_n from which a step starts.
 #[derive(Debug, Clone, Copy)]
 pub struct StepStart<'a> {
@@ -356,21 +384,14 @@ impl<'s> BemStepper<'s> {
             let stagnated =
                 norm <= floor * self.settings.stagnation_tolerance * level && norm > 0.1 * previous;
             if norm <= self.settings.tolerance * level || stagnated {
-                let m = self.constraints;
-                let q1 = x[..n].to_vec();
-                let v1 = (0..n)
-                    .map(|i| 2.0 * (q1[i] - start.q[i]) / start.dt - start.v[i])
-                    .collect();
-                return Ok(StepSolution {
-                    q: q1,
-                    v: v1,
-                    lambda: x[n..n + m].to_vec(),
-                    mu: x[n + m..].to_vec(),
-                    saturated: vec![false; self.system.actuators.len()],
-                    iterations: iteration,
-                    factorisations,
-                    residual: norm,
-                });
+                return Ok(StepSolution::from_unknowns(
+                    start,
+                    &x,
+                    (n, self.constraints),
+                    vec![false; self.system.actuators.len()],
+                    (iteration, factorisations),
+                    norm,
+                ));
             }
             if iteration == self.settings.max_iterations {
                 break;

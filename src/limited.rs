@@ -47,7 +47,7 @@ impl BemStepper<'_> {
             .flat_map(|s| std::iter::repeat_n(s.weight(), s.rows()))
             .collect();
         let bounds: Vec<[f64; 2]> = sys.actuators.iter().map(|a| a.bounds()).collect();
-        let mut previous_active = None;
+        let mut previous_active: Option<Vec<Bound>> = None;
         let mut last_dmu = f64::INFINITY;
         let mut previous_norm = f64::INFINITY;
         let mut a = std::mem::replace(&mut self.matrix, DenseMatrix::zeros(0, 0));
@@ -75,21 +75,14 @@ impl BemStepper<'_> {
                     && dynamics_converged
                     && last_dmu <= 1e-11 * mu_scale
                 {
-                    let active: &Vec<Bound> = active;
-                    let q1 = x[..n].to_vec();
-                    let v1 = (0..n)
-                        .map(|i| 2.0 * (q1[i] - start.q[i]) / start.dt - start.v[i])
-                        .collect();
-                    return Ok(StepSolution {
-                        q: q1,
-                        v: v1,
-                        lambda: x[n..ny].to_vec(),
-                        mu: x[ny..].to_vec(),
-                        saturated: active.iter().map(|b| *b != Bound::Free).collect(),
-                        iterations: iteration,
-                        factorisations: iteration,
-                        residual: norm,
-                    });
+                    return Ok(StepSolution::from_unknowns(
+                        start,
+                        &x,
+                        (n, ny - n),
+                        active.iter().map(|b| *b != Bound::Free).collect(),
+                        (iteration, iteration),
+                        norm,
+                    ));
                 }
                 if iteration == self.settings.max_iterations {
                     return Err(fail(

@@ -100,6 +100,15 @@ impl Trajectory {
             .fold(0.0, f64::max)
     }
 
+    /// max |H_n − H_0| over the run [J].
+    pub fn max_hamiltonian_drift(&self) -> f64 {
+        let h0 = self.energy.first().map_or(0.0, |e| e.hamiltonian());
+        self.energy
+            .iter()
+            .map(|e| (e.hamiltonian() - h0).abs())
+            .fold(0.0, f64::max)
+    }
+
     /// max |R_n| over the steps [J].
     pub fn max_abs_residual(&self) -> f64 {
         self.energy

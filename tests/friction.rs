@@ -128,24 +128,14 @@ fn newton_matrix_with_every_law_matches_finite_differences() {
                 q: &q0,
                 v: &v0,
             };
-            let mut a = DenseMatrix::zeros(n + m, n + m);
-            stepper.assemble_matrix(&start, &x, &mut a);
-            let scale = a.data.iter().fold(1.0_f64, |s, v| s.max(v.abs()));
-            for j in 0..n + m {
-                let h = 1e-7 * (1.0 + x[j].abs());
-                let (mut xp, mut xm) = (x.clone(), x.clone());
-                xp[j] += h;
-                xm[j] -= h;
-                let (rp, rm) = (stepper.residual(&start, &xp), stepper.residual(&start, &xm));
-                for i in 0..n + m {
-                    let fd = (rp[i] - rm[i]) / (2.0 * h);
-                    assert!(
-                        (a.get(i, j) - fd).abs() <= 1e-6 * scale,
-                        "{law}: ({i}, {j}): {} vs {fd}",
-                        a.get(i, j)
-                    );
-                }
-            }
+            assert_newton_matrix(
+                &stepper,
+                &start,
+                &x,
+                |xj| 1e-7 * (1.0 + xj.abs()),
+                1e-6,
+                law,
+            );
         }
     }
 }

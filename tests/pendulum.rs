@@ -20,12 +20,7 @@ fn frictionless_pendulum_conserves_energy_over_ten_thousand_steps() {
     assert_eq!(s.grid.steps, 10_000);
     let traj = run(&s);
     let e = traj.energy_scale();
-    let h0 = traj.energy[0].hamiltonian();
-    let drift = traj
-        .energy
-        .iter()
-        .map(|r| (r.hamiltonian() - h0).abs())
-        .fold(0.0, f64::max);
+    let drift = traj.max_hamiltonian_drift();
     eprintln!(
         "frictionless pendulum: max |H − H0| / E = {:.3e}",
         drift / e
@@ -110,12 +105,7 @@ fn chaotic_double_pendulum_conserves_energy() {
     assert_eq!(s.grid.steps, 10_000);
     let traj = run(&s);
     let e = traj.energy_scale();
-    let h0 = traj.energy[0].hamiltonian();
-    let drift = traj
-        .energy
-        .iter()
-        .map(|r| (r.hamiltonian() - h0).abs())
-        .fold(0.0, f64::max);
+    let drift = traj.max_hamiltonian_drift();
     eprintln!("double pendulum: max |H − H0| / E = {:.3e}", drift / e);
     assert!(drift <= 1e-10 * e, "max |H − H0| = {drift}, E = {e}");
     assert!(traj.max_abs_residual() <= 1e-12 * e);

@@ -93,12 +93,7 @@ fn a_long_chain_on_the_sparse_path_conserves_energy() {
     assert_eq!(s.newton.solver, SolverKind::Auto);
     let traj = run(&s);
     let e = traj.energy_scale();
-    let h0 = traj.energy[0].hamiltonian();
-    let drift = traj
-        .energy
-        .iter()
-        .map(|r| (r.hamiltonian() - h0).abs())
-        .fold(0.0, f64::max);
+    let drift = traj.max_hamiltonian_drift();
     eprintln!(
         "30-link chain: max |R_n| / E = {:.2e}, max |H − H0| / E = {:.2e}",
         traj.max_abs_residual() / e,

@@ -6,7 +6,6 @@ mod common;
 
 use common::*;
 use servodyn::bem::{BemStepper, StepStart};
-use servodyn::linalg::DenseMatrix;
 
 /// Three spatial bodies: on a spherical joint to the ground, a revolute joint (with its angle,
 /// friction and a torque), and a prismatic joint (with its slide, Coulomb friction and a force).
@@ -130,19 +129,7 @@ fn spatial_newton_matrix_matches_finite_differences() {
             q: &q0,
             v: &v0,
         };
-        let mut a = DenseMatrix::zeros(n + m, n + m);
-        stepper.assemble_matrix(&start, &x, &mut a);
-        let scale = a.data.iter().fold(1.0_f64, |s, v| s.max(v.abs()));
-        for j in 0..n + m {
-            let (mut xp, mut xm) = (x.clone(), x.clone());
-            xp[j] += 1e-6;
-            xm[j] -= 1e-6;
-            let (rp, rm) = (stepper.residual(&start, &xp), stepper.residual(&start, &xm));
-            for i in 0..n + m {
-                let fd = (rp[i] - rm[i]) / 2e-6;
-                assert!((a.get(i, j) - fd).abs() <= 1e-7 * scale, "({i}, {j})");
-            }
-        }
+        assert_newton_matrix(&stepper, &start, &x, |_| 1e-6, 1e-7, "spatial");
     }
 }
 

@@ -1,6 +1,7 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+use servodyn::bem::{BemStepper, StepStart};
 use servodyn::linalg::DenseMatrix;
 use servodyn::model::Constraint;
 use servodyn::scenario::{self, Scenario};
@@ -146,3 +147,34 @@ coefficient = 0.2
 a = { body = "a", point = [0.1, 0.1] }
 b = { body = "b", point = [0.0, 0.3] }
 "#;
+
+/// Asserts the stepper's analytic Newton matrix at x against central differences of its
+/// residual, with the step `h(x_j)` and the tolerance `tol · max(1, max |A|)`.
+pub fn assert_newton_matrix(
+    stepper: &BemStepper,
+    start: &StepStart,
+    x: &[f64],
+    h: impl Fn(f64) -> f64,
+    tol: f64,
+    what: &str,
+) {
+    let size = x.len();
+    let mut a = DenseMatrix::zeros(size, size);
+    stepper.assemble_matrix(start, x, &mut a);
+    let scale = a.data.iter().fold(1.0_f64, |s, v| s.max(v.abs()));
+    for j in 0..size {
+        let step = h(x[j]);
+        let (mut xp, mut xm) = (x.to_vec(), x.to_vec());
+        xp[j] += step;
+        xm[j] -= step;
+        let (rp, rm) = (stepper.residual(start, &xp), stepper.residual(start, &xm));
+        for i in 0..size {
+            let fd = (rp[i] - rm[i]) / (2.0 * step);
+            assert!(
+                (a.get(i, j) - fd).abs() <= tol * scale,
+                "{what}: ({i}, {j}): {} vs {fd}",
+                a.get(i, j)
+            );
+        }
+    }
+}
