@@ -60,8 +60,8 @@ impl Completed {
     }
 
     /// The summary line on the internal dynamics of a servo run, if analysed.
-    pub fn internal_line(&self) -> Option<String> {
-        let series = self.internal_dynamics()?;
+    pub fn internal_line(&self, series: Option<&[Option<(f64, f64)>]>) -> Option<String> {
+        let series = series?;
         let start = series.first().copied().flatten()?;
         let known: Vec<(f64, f64)> = series.iter().flatten().copied().collect();
         let max_growth = known.iter().map(|x| x.0).fold(f64::NEG_INFINITY, f64::max);
@@ -114,11 +114,15 @@ impl Completed {
     }
 
     /// `states.csv` (with the internal-dynamics columns `internal_growth` [1/s] and
-    /// `coupling` for servo runs), `energy.csv` and, with actuators, `torques.csv`.
-    pub fn files(&self) -> Result<Vec<(String, Vec<u8>)>, Failure> {
+    /// `coupling` when the series of [`Completed::internal_dynamics`] is given), `energy.csv`
+    /// and, with actuators, `torques.csv`.
+    pub fn files(
+        &self,
+        internal: Option<&[Option<(f64, f64)>]>,
+    ) -> Result<Vec<(String, Vec<u8>)>, Failure> {
         let m = &self.scenario.mechanism;
         let mut states = states_table(m, &m.system.servos, &self.trajectory);
-        if let Some(series) = self.internal_dynamics() {
+        if let Some(series) = internal {
             states
                 .header
                 .extend(["internal_growth".to_string(), "coupling".to_string()]);
@@ -373,7 +377,9 @@ pub fn run(
         scenario,
         trajectory,
     };
-    let mut files = done.files()?;
+    // The internal-dynamics series is computed once, for the files and the summary.
+    let internal = done.internal_dynamics();
+    let mut files = done.files(internal.as_deref())?;
     if let Some(msg) = &failure {
         files.push((
             "PARTIAL.txt".to_string(),
@@ -385,7 +391,7 @@ pub fn run(
         for line in model_lines(&done.scenario)
             .into_iter()
             .chain(done.summary().lines())
-            .chain(done.internal_line())
+            .chain(done.internal_line(internal.as_deref()))
         {
             println!("{line}");
         }
@@ -793,7 +799,10 @@ pub fn compare(
     let dirs: Vec<String> = settings.iter().map(|s| s.dir.clone()).collect();
     // Each setting's CSV files in its own directory.
     for (dir, (_, done)) in dirs.iter().zip(&runs) {
-        write(&out.join(dir), &done.files()?)?;
+        write(
+            &out.join(dir),
+            &done.files(done.internal_dynamics().as_deref())?,
+        )?;
     }
     let mut csv = render(vec![("summary.csv", table)])?;
     let labels: Vec<String> = runs.iter().map(|r| r.0.clone()).collect();
