@@ -220,20 +220,11 @@ impl<'s> BemStepper<'s> {
         }
         rq.iter_mut().zip(&loads).for_each(|(r, l)| *r -= l);
         rs.copy_from_slice(&sys.servo_values(q1, start.t + dt));
-        let mut gt_lambda = TransposeTimes {
-            lambda,
-            out: vec![0.0; n],
-        };
         sys.for_each_constraint(|row, c| {
-            let mut sink = Offset {
-                inner: &mut gt_lambda,
-                row,
-                col: 0,
-            };
-            c.discrete_jacobian(q0, q1, &mut sink);
-            c.value(q1, &mut rc[row..row + c.rows()]);
+            let rows = row..row + c.rows();
+            c.add_discrete_jacobian_transpose_times(q0, q1, &lambda[rows.clone()], rq);
+            c.value(q1, &mut rc[rows]);
         });
-        rq.iter_mut().zip(&gt_lambda.out).for_each(|(r, g)| *r += g);
         r
     }
 
@@ -370,6 +361,12 @@ impl<'s> BemStepper<'s> {
         // iteration: between steps the matrix changes by O(Δt).
         let reuse = self.settings.reuse_across_steps
             && self.newton.as_ref().is_some_and(|n| n.reuse_across_steps());
+        // Where factorisations are worth keeping across steps, one costs ten or more
+        // residuals (chain N = 1000: 6 ms against 0.35 ms for a residual and 0.3 ms for a
+        // solve), and a chord iteration that halves the residual is cheaper than a fresh
+        // matrix; elsewhere (the dense path: about one residual) a tenfold contraction is
+        // asked for.
+        let chord_contraction = if reuse { 0.5 } else { 0.1 };
         let mut factored = reuse && self.factored_dt == Some(start.dt);
         let mut factorisations = 0usize;
         let mut last_fresh = false;
@@ -378,12 +375,17 @@ impl<'s> BemStepper<'s> {
                 return Err(fail(iteration, norm, "non-finite residual"));
             }
             let level = scale(&x);
-            // Stagnation means round-off after a step with a fresh matrix; after a chord step
-            // only a hundredfold lower level counts, else a full Newton step follows.
-            let floor = if last_fresh { 1.0 } else { 1e-2 };
-            let stagnated =
-                norm <= floor * self.settings.stagnation_tolerance * level && norm > 0.1 * previous;
-            if norm <= self.settings.tolerance * level || stagnated {
+            // Stagnation means round-off only after a step with a fresh matrix: a chord step
+            // that contracts slowly is followed by a full Newton step instead.
+            let stagnated = last_fresh
+                && norm <= self.settings.stagnation_tolerance * level
+                && norm > 0.1 * previous;
+            // A chord iteration converges linearly and stops anywhere below the tolerance;
+            // it goes on to a tenth of it unless it stalls there at round-off.
+            let tolerance = self.settings.tolerance * level;
+            let converged = norm <= tolerance
+                && (last_fresh || norm <= 0.1 * tolerance || norm > 0.1 * previous);
+            if converged || stagnated {
                 return Ok(StepSolution::from_unknowns(
                     start,
                     &x,
@@ -397,9 +399,9 @@ impl<'s> BemStepper<'s> {
                 break;
             }
             // Chord iterations: the factorisation of the first iteration is reused while it
-            // still contracts the residual at least tenfold per iteration; otherwise the
+            // still contracts the residual by `chord_contraction` per iteration; otherwise the
             // matrix is assembled and factorised anew (full Newton).
-            let refactor = !factored || norm > 0.1 * previous;
+            let refactor = !factored || norm > chord_contraction * previous;
             let mut newton = self.newton.take().expect("the Newton matrix is put back");
             if refactor {
                 factored = newton.factor(&mut |sink| self.assemble_into(start, &x, sink));
@@ -436,18 +438,6 @@ impl<'s> BemStepper<'s> {
             (x, r, norm) = trial;
         }
         Err(fail(self.settings.max_iterations, norm, "no convergence"))
-    }
-}
-
-/// Accumulates Gᵀλ from entries of G.
-struct TransposeTimes<'a> {
-    lambda: &'a [f64],
-    out: Vec<f64>,
-}
-
-impl Sink for TransposeTimes<'_> {
-    fn add(&mut self, row: usize, col: usize, value: f64) {
-        self.out[col] += value * self.lambda[row];
     }
 }
 

@@ -199,17 +199,92 @@ pub fn newton_matrix(n: usize, kind: SolverKind) -> Box<dyn NewtonMatrix> {
     if sparse {
         Box::new(SparseNewton::new(n))
     } else {
-        Box::new(DenseNewton {
-            matrix: DenseMatrix::zeros(n, n),
-            lu: None,
-        })
+        Box::new(DenseNewton::new(n))
     }
 }
 
-/// Dense storage, faer's partial-pivoting LU.
+/// Dense storage and an in-place partial-pivoting LU (LAPACK's getf2 order: for the few
+/// dozen unknowns of the dense path a plain loop over contiguous columns beats a blocked,
+/// allocating factorisation, and entries that are zero are skipped).
 pub struct DenseNewton {
     matrix: DenseMatrix,
-    lu: Option<faer::linalg::solvers::PartialPivLu<f64>>,
+    /// Row interchanges of the factorisation: row k was swapped with `pivots[k]`.
+    pivots: Vec<usize>,
+    factored: bool,
+}
+
+impl DenseNewton {
+    /// An empty dense Newton matrix of `n` unknowns.
+    pub fn new(n: usize) -> Self {
+        Self {
+            matrix: DenseMatrix::zeros(n, n),
+            pivots: vec![0; n],
+            factored: false,
+        }
+    }
+}
+
+/// Factorises the column-major `n`×`n` matrix `a` in place into PA = LU (L unit lower,
+/// multipliers below the diagonal); `false` at an exactly zero pivot.
+fn lu_in_place(a: &mut [f64], n: usize, pivots: &mut [usize]) -> bool {
+    for k in 0..n {
+        let col = &a[k * n..(k + 1) * n];
+        let p = (k..n)
+            .max_by(|&i, &j| col[i].abs().total_cmp(&col[j].abs()))
+            .unwrap_or(k);
+        pivots[k] = p;
+        let pivot = a[k * n + p];
+        if pivot == 0.0 || !pivot.is_finite() {
+            return false;
+        }
+        if p != k {
+            for j in 0..n {
+                a.swap(j * n + k, j * n + p);
+            }
+        }
+        let inv = 1.0 / pivot;
+        a[k * n + k + 1..(k + 1) * n]
+            .iter_mut()
+            .for_each(|x| *x *= inv);
+        let (left, right) = a.split_at_mut((k + 1) * n);
+        let multipliers = &left[k * n + k + 1..(k + 1) * n];
+        for column in right.chunks_exact_mut(n) {
+            let f = column[k];
+            if f != 0.0 {
+                column[k + 1..]
+                    .iter_mut()
+                    .zip(multipliers)
+                    .for_each(|(x, m)| *x -= m * f);
+            }
+        }
+    }
+    true
+}
+
+/// Solves with the factors of [`lu_in_place`], overwriting `b` with x.
+fn lu_solve_in_place(a: &[f64], n: usize, pivots: &[usize], b: &mut [f64]) {
+    for (k, &p) in pivots.iter().enumerate() {
+        b.swap(k, p);
+    }
+    for k in 0..n {
+        let bk = b[k];
+        if bk != 0.0 {
+            b[k + 1..]
+                .iter_mut()
+                .zip(&a[k * n + k + 1..(k + 1) * n])
+                .for_each(|(x, l)| *x -= l * bk);
+        }
+    }
+    for k in (0..n).rev() {
+        b[k] /= a[k * n + k];
+        let bk = b[k];
+        if bk != 0.0 {
+            b[..k]
+                .iter_mut()
+                .zip(&a[k * n..k * n + k])
+                .for_each(|(x, u)| *x -= u * bk);
+        }
+    }
 }
 
 impl NewtonMatrix for DenseNewton {
@@ -217,36 +292,46 @@ impl NewtonMatrix for DenseNewton {
         self.matrix.clear();
         fill(&mut self.matrix);
         let n = self.matrix.rows;
-        let a = faer::MatRef::from_column_major_slice(&self.matrix.data, n, n);
-        self.lu = Some(a.partial_piv_lu());
-        true
+        self.factored = lu_in_place(&mut self.matrix.data, n, &mut self.pivots);
+        self.factored
     }
 
     fn solve(&mut self, b: &[f64]) -> Option<Vec<f64>> {
-        let lu = self.lu.as_ref()?;
-        let rhs = faer::MatRef::from_column_major_slice(b, b.len(), 1);
-        let x = lu.solve(rhs);
-        let out: Vec<f64> = (0..b.len()).map(|i| x[(i, 0)]).collect();
-        out.iter().all(|v| v.is_finite()).then_some(out)
+        if !self.factored {
+            return None;
+        }
+        let mut x = b.to_vec();
+        lu_solve_in_place(&self.matrix.data, self.matrix.rows, &self.pivots, &mut x);
+        x.iter().all(|v| v.is_finite()).then_some(x)
     }
 }
 
-/// Sparse storage in one fixed pattern: the symbolic LU (column ordering, elimination tree)
-/// is computed once from the first assembly, and every later assembly only refactors
-/// numerically.
+/// Sparse storage in one fixed pattern: the fill-reducing column ordering is computed once
+/// from the first assembly, and every later assembly only refactors numerically (faer's
+/// simplicial left-looking LU with partial pivoting, its storage kept between
+/// factorisations).
 pub struct SparseNewton {
     n: usize,
     entries: Triplets,
     pattern: Option<SparsePattern>,
-    lu: Option<faer::sparse::linalg::solvers::Lu<usize, f64>>,
+    /// The numeric factors and row interchanges, kept so that their storage is reused.
+    lu: faer::sparse::linalg::lu::simplicial::SimplicialLu<usize, f64>,
+    row_perm: Vec<usize>,
+    row_perm_inv: Vec<usize>,
+    factored: bool,
 }
 
 struct SparsePattern {
     rows: Vec<usize>,
     cols: Vec<usize>,
     structure: faer::sparse::SymbolicSparseColMat<usize>,
-    order: faer::sparse::Argsort<usize>,
-    symbolic: faer::sparse::linalg::solvers::SymbolicLu<usize>,
+    /// Position of each assembled entry among the values of `structure` (duplicates add).
+    slots: Vec<usize>,
+    values: Vec<f64>,
+    col_perm: Vec<usize>,
+    col_perm_inv: Vec<usize>,
+    /// Work space of the numeric factorisation and of the solves.
+    work: faer::dyn_stack::MemBuffer,
 }
 
 impl SparseNewton {
@@ -256,11 +341,17 @@ impl SparseNewton {
             n,
             entries: Triplets::default(),
             pattern: None,
-            lu: None,
+            lu: faer::sparse::linalg::lu::simplicial::SimplicialLu::new(),
+            row_perm: vec![0; n],
+            row_perm_inv: vec![0; n],
+            factored: false,
         }
     }
 
     fn build_pattern(&self) -> Option<SparsePattern> {
+        use faer::dyn_stack::{MemBuffer, MemStack};
+        use faer::sparse::linalg::{colamd, lu::simplicial};
+        let n = self.n;
         let pairs: Vec<faer::sparse::Pair<usize, usize>> = self
             .entries
             .rows
@@ -268,17 +359,43 @@ impl SparseNewton {
             .zip(&self.entries.cols)
             .map(|(&row, &col)| faer::sparse::Pair { row, col })
             .collect();
-        let (structure, order) =
-            faer::sparse::SymbolicSparseColMat::try_new_from_indices(self.n, self.n, &pairs)
-                .ok()?;
-        let symbolic =
-            faer::sparse::linalg::solvers::SymbolicLu::try_new(structure.as_ref()).ok()?;
+        let (structure, _) =
+            faer::sparse::SymbolicSparseColMat::try_new_from_indices(n, n, &pairs).ok()?;
+        let slots = pairs
+            .iter()
+            .map(|e| {
+                let start = structure.col_ptr()[e.col];
+                let rows = &structure.row_idx()[start..structure.col_ptr()[e.col + 1]];
+                rows.binary_search(&e.row).map(|k| start + k)
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .ok()?;
+        let nnz = structure.compute_nnz();
+        let (mut col_perm, mut col_perm_inv) = (vec![0usize; n], vec![0usize; n]);
+        // COLAMD, as faer's own sparse LU: on the chain it fills L + U with 19 entries per
+        // unknown against 21 for AMD on A + Aᵀ, at the same speed.
+        let mut mem = MemBuffer::try_new(colamd::order_scratch::<usize>(n, n, nnz)).ok()?;
+        colamd::order(
+            &mut col_perm,
+            &mut col_perm_inv,
+            structure.as_ref(),
+            Default::default(),
+            MemStack::new(&mut mem),
+        )
+        .ok()?;
+        let req = simplicial::factorize_simplicial_numeric_lu_scratch::<usize, f64>(n, n).or(
+            simplicial::solve_in_place_scratch::<usize, f64>(n, 1, faer::Par::Seq),
+        );
+        let work = MemBuffer::try_new(req).ok()?;
         Some(SparsePattern {
             rows: self.entries.rows.clone(),
             cols: self.entries.cols.clone(),
+            values: vec![0.0; nnz],
             structure,
-            order,
-            symbolic,
+            slots,
+            col_perm,
+            col_perm_inv,
+            work,
         })
     }
 }
@@ -299,29 +416,42 @@ impl NewtonMatrix for SparseNewton {
         if !same {
             self.pattern = self.build_pattern();
         }
-        let Some(p) = &self.pattern else {
+        self.factored = false;
+        let Some(p) = &mut self.pattern else {
             return false;
         };
-        let Ok(a) = faer::sparse::SparseColMat::new_from_argsort(
-            p.structure.clone(),
-            &p.order,
-            &self.entries.vals,
-        ) else {
-            return false;
-        };
-        self.lu = faer::sparse::linalg::solvers::Lu::try_new_with_symbolic(
-            p.symbolic.clone(),
-            a.as_ref(),
+        p.values.fill(0.0);
+        for (&slot, &v) in p.slots.iter().zip(&self.entries.vals) {
+            p.values[slot] += v;
+        }
+        let a = faer::sparse::SparseColMatRef::new(p.structure.as_ref(), &p.values);
+        let col_perm = faer::perm::PermRef::new_checked(&p.col_perm, &p.col_perm_inv, self.n);
+        self.factored = faer::sparse::linalg::lu::simplicial::factorize_simplicial_numeric_lu(
+            &mut self.row_perm,
+            &mut self.row_perm_inv,
+            &mut self.lu,
+            a,
+            col_perm,
+            faer::dyn_stack::MemStack::new(&mut p.work),
         )
-        .ok();
-        self.lu.is_some()
+        .is_ok();
+        self.factored
     }
 
     fn solve(&mut self, b: &[f64]) -> Option<Vec<f64>> {
-        let lu = self.lu.as_ref()?;
-        let rhs = faer::MatRef::from_column_major_slice(b, b.len(), 1);
-        let x = lu.solve(rhs);
-        let out: Vec<f64> = (0..b.len()).map(|i| x[(i, 0)]).collect();
+        if !self.factored {
+            return None;
+        }
+        let p = self.pattern.as_mut()?;
+        let mut out = b.to_vec();
+        self.lu.solve_in_place_with_conj(
+            faer::perm::PermRef::new_checked(&self.row_perm, &self.row_perm_inv, self.n),
+            faer::perm::PermRef::new_checked(&p.col_perm, &p.col_perm_inv, self.n),
+            faer::Conj::No,
+            faer::MatMut::from_column_major_slice_mut(&mut out, b.len(), 1),
+            faer::Par::Seq,
+            faer::dyn_stack::MemStack::new(&mut p.work),
+        );
         out.iter().all(|v| v.is_finite()).then_some(out)
     }
 

@@ -188,7 +188,12 @@ friction = {{ law = "coulomb", coulomb = 0.5, smoothing = {eps} }}
         eprintln!(
             "ε = {eps:e}: max |θ − θ_exact| = {err:.3e} rad, final rate {final_rate:.2e} rad/s"
         );
-        assert!(traj.max_abs_residual() <= 1e-12 * traj.energy_scale());
+        assert!(
+            traj.max_abs_residual() <= 1e-12 * traj.energy_scale(),
+            "ε = {eps:e}: |R_n| = {:.3e}, E = {:.3e}",
+            traj.max_abs_residual(),
+            traj.energy_scale()
+        );
         errors.push((err, final_rate.abs()));
     }
     for w in errors.windows(2) {

@@ -7,23 +7,39 @@ mod common;
 use common::*;
 use servodyn::bench::chain_scenario;
 use servodyn::linalg::SolverKind;
+use servodyn::simulate::{Trajectory, simulate};
 
-/// The run of a shipped scenario, cut to its first 1250 steps: round-off differences of two
-/// factorisations grow like a phase error, quadratically in time on the fast heavy top
-/// (3.8e-13 after 10³ steps, 2.2e-11 after 10⁴), so only equal horizons compare fairly.
-fn with_solver(name: &str, kind: SolverKind, reuse: bool) -> servodyn::simulate::Trajectory {
-    let full = shipped(name, &[]);
-    let horizon = if full.grid.steps > 1250 {
-        format!("time.end={}", full.grid.start + 1000.0 * full.grid.dt)
-    } else {
-        format!("time.end={}", full.spec.time.end)
-    };
-    let mut s = shipped(name, &[&horizon]);
+/// The full run of a shipped scenario with the given factorisation; with `kick`, every
+/// initial velocity is changed by one unit in the last place.
+fn with_solver(name: &str, kind: SolverKind, reuse: bool, kick: bool) -> Trajectory {
+    let mut s = shipped(name, &[]);
     s.newton.solver = kind;
     s.newton.reuse_across_steps = reuse;
-    run(&s)
+    let m = &s.mechanism;
+    let mut v0 = m.v0.clone();
+    if kick {
+        v0.iter_mut().for_each(|v| *v *= 1.0 + f64::EPSILON);
+    }
+    simulate(&m.system, m.q0.clone(), v0, s.grid, s.newton).unwrap_or_else(|e| panic!("{e}"))
 }
 
+fn max_gap(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
+    a.iter()
+        .flatten()
+        .zip(b.iter().flatten())
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+fn max_abs(a: &[Vec<f64>]) -> f64 {
+    a.iter().flatten().fold(1.0_f64, |m, x| m.max(x.abs()))
+}
+
+/// Two factorisations round differently, so two runs part by what the dynamics make of
+/// round-off. Most shipped runs stay within 1e-12 of each other; the fast heavy top turns a
+/// one-ulp change of its initial velocity into 1.1e-11 over its 10⁴ steps, which no
+/// factorisation in double precision can undercut. So each run is held to 1e-12 or, where
+/// the scenario itself amplifies round-off more, to a few times its one-ulp sensitivity.
 #[test]
 fn dense_and_sparse_agree_on_every_shipped_scenario() {
     let mut names: Vec<String> = std::fs::read_dir(manifest_path("trajectories"))
@@ -36,46 +52,34 @@ fn dense_and_sparse_agree_on_every_shipped_scenario() {
     for name in &names {
         // The same iterations on both paths: only the factorisation differs.
         let (d, s) = (
-            with_solver(name, SolverKind::Dense, false),
-            with_solver(name, SolverKind::Sparse, false),
+            with_solver(name, SolverKind::Dense, false, false),
+            with_solver(name, SolverKind::Sparse, false, false),
         );
         assert_eq!(d.len(), s.len());
-        let scale = d.q.iter().flatten().fold(1.0_f64, |m, x| m.max(x.abs()));
-        let dq =
-            d.q.iter()
-                .flatten()
-                .zip(s.q.iter().flatten())
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
-        let tscale = d
-            .torques
-            .iter()
-            .flatten()
-            .fold(1.0_f64, |m, x| m.max(x.abs()));
-        let dt = d
-            .torques
-            .iter()
-            .flatten()
-            .zip(s.torques.iter().flatten())
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
+        let kicked = with_solver(name, SolverKind::Dense, false, true);
+        let scale = max_abs(&d.q);
+        let (dq, ulp) = (max_gap(&d.q, &s.q), max_gap(&d.q, &kicked.q));
+        let (tscale, dt) = (max_abs(&d.torques), max_gap(&d.torques, &s.torques));
         eprintln!(
-            "{name}: max |Δq| / max |q| = {:.1e}, max |Δτ| / max |τ| = {:.1e}",
+            "{name} ({} steps): max |Δq| / max |q| = {:.1e} (one-ulp start: {:.1e}), \
+             max |Δτ| / max |τ| = {:.1e}",
+            d.len() - 1,
             dq / scale,
+            ulp / scale,
             dt / tscale
         );
-        assert!(dq <= 1e-12 * scale, "{name}: states differ by {dq}");
-        assert!(dt <= 1e-10 * tscale, "{name}: torques differ by {dt}");
+        assert!(
+            dq <= (1e-12 * scale).max(5.0 * ulp),
+            "{name}: states differ by {dq} (one-ulp sensitivity {ulp})"
+        );
+        // Torques at a limit come from the box QP, polished to about 1e-9 (tests/limits.rs).
+        assert!(dt <= 1e-9 * tscale, "{name}: torques differ by {dt}");
         // Reusing factorisations across steps converges to the same tolerance, so the runs
-        // differ by what the tolerance leaves free, amplified by the dynamics (most on the
-        // fast heavy top: 1e-10 after 10³ steps).
-        let r = with_solver(name, SolverKind::Sparse, true);
-        let dr =
-            d.q.iter()
-                .flatten()
-                .zip(r.q.iter().flatten())
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
+        // differ by what the tolerance leaves free at every step, amplified by the dynamics:
+        // compared over the first 10³ steps (the heavy top: 1e-10 there, 1e-8 after 10⁴).
+        let r = with_solver(name, SolverKind::Sparse, true, false);
+        let horizon = d.len().min(1001);
+        let dr = max_gap(&d.q[..horizon], &r.q[..horizon]);
         eprintln!(
             "{name}: with reuse across steps max |Δq| / max |q| = {:.1e}",
             dr / scale

@@ -44,6 +44,18 @@ impl Constraint for QuadraticConstraint {
         }
     }
 
+    fn add_discrete_jacobian_transpose_times(
+        &self,
+        q0: &[f64],
+        q1: &[f64],
+        lambda: &[f64],
+        out: &mut [f64],
+    ) {
+        for (f, &l) in self.functions.iter().zip(lambda) {
+            f.add_gradient(&Mid(q0, q1), l, out);
+        }
+    }
+
     /// ∂/∂q_{n+1} [∇Φ(q_{n+1/2})ᵀ λ] = ½ Σ_k λ_k ∇²Φ_k.
     fn discrete_jacobian_transpose_derivative(
         &self,

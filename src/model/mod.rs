@@ -38,6 +38,26 @@ pub trait Constraint: Send + Sync {
     fn jacobian(&self, q: &[f64], sink: &mut dyn Sink);
     /// Discrete Jacobian G(q_n, q_{n+1}) with G(q_n, q_{n+1})(q_{n+1} - q_n) = Φ(q_{n+1}) - Φ(q_n).
     fn discrete_jacobian(&self, q0: &[f64], q1: &[f64], sink: &mut dyn Sink);
+    /// Adds G(q_n, q_{n+1})ᵀ λ to `out` (the constraint forces of the step); by default
+    /// through [`Constraint::discrete_jacobian`].
+    fn add_discrete_jacobian_transpose_times(
+        &self,
+        q0: &[f64],
+        q1: &[f64],
+        lambda: &[f64],
+        out: &mut [f64],
+    ) {
+        struct TransposeTimes<'a> {
+            lambda: &'a [f64],
+            out: &'a mut [f64],
+        }
+        impl Sink for TransposeTimes<'_> {
+            fn add(&mut self, row: usize, col: usize, value: f64) {
+                self.out[col] += value * self.lambda[row];
+            }
+        }
+        self.discrete_jacobian(q0, q1, &mut TransposeTimes { lambda, out });
+    }
     /// ∂/∂q_{n+1} [G(q_n, q_{n+1})ᵀ λ], an n×n block, for the Newton matrix.
     fn discrete_jacobian_transpose_derivative(
         &self,
