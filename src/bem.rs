@@ -222,8 +222,7 @@ impl<'s> BemStepper<'s> {
         rs.copy_from_slice(&sys.servo_values(q1, start.t + dt));
         sys.for_each_constraint(|row, c| {
             let rows = row..row + c.rows();
-            c.add_discrete_jacobian_transpose_times(q0, q1, &lambda[rows.clone()], rq);
-            c.value(q1, &mut rc[rows]);
+            c.add_step_residual(q0, q1, &lambda[rows.clone()], rq, &mut rc[rows]);
         });
         r
     }
@@ -383,8 +382,9 @@ impl<'s> BemStepper<'s> {
             // A chord iteration converges linearly and stops anywhere below the tolerance;
             // it goes on to a tenth of it unless it stalls there at round-off.
             let tolerance = self.settings.tolerance * level;
-            let converged = norm <= tolerance
-                && (last_fresh || norm <= 0.1 * tolerance || norm > 0.1 * previous);
+            let floor = (0.1 * self.settings.tolerance).max(2.0 * f64::EPSILON) * level;
+            let converged =
+                norm <= tolerance && (last_fresh || norm <= floor || norm > 0.1 * previous);
             if converged || stagnated {
                 return Ok(StepSolution::from_unknowns(
                     start,

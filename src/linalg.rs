@@ -306,6 +306,9 @@ impl NewtonMatrix for DenseNewton {
     }
 }
 
+/// Index type of the sparse factors.
+type Ix = u32;
+
 /// Sparse storage in one fixed pattern: the fill-reducing column ordering is computed once
 /// from the first assembly, and every later assembly only refactors numerically (faer's
 /// simplicial left-looking LU with partial pivoting, its storage kept between
@@ -315,21 +318,21 @@ pub struct SparseNewton {
     entries: Triplets,
     pattern: Option<SparsePattern>,
     /// The numeric factors and row interchanges, kept so that their storage is reused.
-    lu: faer::sparse::linalg::lu::simplicial::SimplicialLu<usize, f64>,
-    row_perm: Vec<usize>,
-    row_perm_inv: Vec<usize>,
+    lu: faer::sparse::linalg::lu::simplicial::SimplicialLu<Ix, f64>,
+    row_perm: Vec<Ix>,
+    row_perm_inv: Vec<Ix>,
     factored: bool,
 }
 
 struct SparsePattern {
     rows: Vec<usize>,
     cols: Vec<usize>,
-    structure: faer::sparse::SymbolicSparseColMat<usize>,
+    structure: faer::sparse::SymbolicSparseColMat<Ix>,
     /// Position of each assembled entry among the values of `structure` (duplicates add).
     slots: Vec<usize>,
     values: Vec<f64>,
-    col_perm: Vec<usize>,
-    col_perm_inv: Vec<usize>,
+    col_perm: Vec<Ix>,
+    col_perm_inv: Vec<Ix>,
     /// Work space of the numeric factorisation and of the solves.
     work: faer::dyn_stack::MemBuffer,
 }
@@ -352,29 +355,38 @@ impl SparseNewton {
         use faer::dyn_stack::{MemBuffer, MemStack};
         use faer::sparse::linalg::{colamd, lu::simplicial};
         let n = self.n;
-        let pairs: Vec<faer::sparse::Pair<usize, usize>> = self
+        // 32-bit indices: the factors of a long chain are read once per Newton iteration, and
+        // a quarter less memory to stream keeps the time per step linear in N.
+        if n >= Ix::MAX as usize / 2 || self.entries.rows.len() >= Ix::MAX as usize / 2 {
+            return None;
+        }
+        let pairs: Vec<faer::sparse::Pair<Ix, Ix>> = self
             .entries
             .rows
             .iter()
             .zip(&self.entries.cols)
-            .map(|(&row, &col)| faer::sparse::Pair { row, col })
+            .map(|(&row, &col)| faer::sparse::Pair {
+                row: row as Ix,
+                col: col as Ix,
+            })
             .collect();
         let (structure, _) =
             faer::sparse::SymbolicSparseColMat::try_new_from_indices(n, n, &pairs).ok()?;
         let slots = pairs
             .iter()
             .map(|e| {
-                let start = structure.col_ptr()[e.col];
-                let rows = &structure.row_idx()[start..structure.col_ptr()[e.col + 1]];
+                let col = e.col as usize;
+                let start = structure.col_ptr()[col] as usize;
+                let rows = &structure.row_idx()[start..structure.col_ptr()[col + 1] as usize];
                 rows.binary_search(&e.row).map(|k| start + k)
             })
             .collect::<Result<Vec<_>, _>>()
             .ok()?;
         let nnz = structure.compute_nnz();
-        let (mut col_perm, mut col_perm_inv) = (vec![0usize; n], vec![0usize; n]);
+        let (mut col_perm, mut col_perm_inv) = (vec![0 as Ix; n], vec![0 as Ix; n]);
         // COLAMD, as faer's own sparse LU: on the chain it fills L + U with 19 entries per
         // unknown against 21 for AMD on A + Aᵀ, at the same speed.
-        let mut mem = MemBuffer::try_new(colamd::order_scratch::<usize>(n, n, nnz)).ok()?;
+        let mut mem = MemBuffer::try_new(colamd::order_scratch::<Ix>(n, n, nnz)).ok()?;
         colamd::order(
             &mut col_perm,
             &mut col_perm_inv,
@@ -383,8 +395,8 @@ impl SparseNewton {
             MemStack::new(&mut mem),
         )
         .ok()?;
-        let req = simplicial::factorize_simplicial_numeric_lu_scratch::<usize, f64>(n, n).or(
-            simplicial::solve_in_place_scratch::<usize, f64>(n, 1, faer::Par::Seq),
+        let req = simplicial::factorize_simplicial_numeric_lu_scratch::<Ix, f64>(n, n).or(
+            simplicial::solve_in_place_scratch::<Ix, f64>(n, 1, faer::Par::Seq),
         );
         let work = MemBuffer::try_new(req).ok()?;
         Some(SparsePattern {

@@ -136,6 +136,27 @@ impl Quadratic {
         }
     }
 
+    /// f(q) and, in the same pass over the terms, `w ∇f(p)` added into `out`.
+    pub fn value_and_add_gradient<Q: Coords + ?Sized, P: Coords + ?Sized>(
+        &self,
+        q: &Q,
+        p: &P,
+        w: f64,
+        out: &mut [f64],
+    ) -> f64 {
+        let mut value = self.constant;
+        for &(k, g) in &self.linear {
+            value += g * q.at(k);
+            out[k] += w * g;
+        }
+        for &(i, j, h) in &self.bilinear {
+            value += h * q.at(i) * q.at(j);
+            out[i] += w * h * p.at(j);
+            out[j] += w * h * p.at(i);
+        }
+        value
+    }
+
     /// Adds `w ∇f(q)` as row `row` of a matrix.
     pub fn add_gradient_row<Q: Coords + ?Sized>(
         &self,

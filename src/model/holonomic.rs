@@ -56,6 +56,22 @@ impl Constraint for QuadraticConstraint {
         }
     }
 
+    /// One pass over each function's terms (the term lists of a long chain leave the cache
+    /// between the Newton solves).
+    fn add_step_residual(
+        &self,
+        q0: &[f64],
+        q1: &[f64],
+        lambda: &[f64],
+        forces: &mut [f64],
+        values: &mut [f64],
+    ) {
+        let mid = Mid(q0, q1);
+        for ((f, &l), value) in self.functions.iter().zip(lambda).zip(values) {
+            *value = f.value_and_add_gradient(q1, &mid, l, forces);
+        }
+    }
+
     /// ∂/∂q_{n+1} [∇Φ(q_{n+1/2})ᵀ λ] = ½ Σ_k λ_k ∇²Φ_k.
     fn discrete_jacobian_transpose_derivative(
         &self,

@@ -58,6 +58,19 @@ pub trait Constraint: Send + Sync {
         }
         self.discrete_jacobian(q0, q1, &mut TransposeTimes { lambda, out });
     }
+    /// The constraint's part of the step residual in one pass: Φ(q_{n+1}) into `values`, and
+    /// G(q_n, q_{n+1})ᵀ λ added to `forces`.
+    fn add_step_residual(
+        &self,
+        q0: &[f64],
+        q1: &[f64],
+        lambda: &[f64],
+        forces: &mut [f64],
+        values: &mut [f64],
+    ) {
+        self.add_discrete_jacobian_transpose_times(q0, q1, lambda, forces);
+        self.value(q1, values);
+    }
     /// ∂/∂q_{n+1} [G(q_n, q_{n+1})ᵀ λ], an n×n block, for the Newton matrix.
     fn discrete_jacobian_transpose_derivative(
         &self,
