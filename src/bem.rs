@@ -16,9 +16,11 @@
 //! Convergence is judged on a scaled residual: each momentum row is turned into a coordinate
 //! error by the factor Δt²/(2 M_ii) (for massless augmented angles the mean body mass is used),
 //! the constraint rows are taken as they are, and the maximum is compared with
-//! `tolerance · max(1, |q|∞)`. Near round-off the residual stagnates; a step whose residual is
-//! below `stagnation_tolerance · max(1, |q|∞)` and no longer decreases tenfold per iteration is
-//! accepted as converged.
+//! `tolerance · max(1, |q|∞)`. A chord iteration (an older factorisation) converges linearly
+//! and must go on to a tenth of the tolerance, or to 2ε, unless it stalls below the tolerance.
+//! Near round-off the residual stagnates; a step whose residual is below
+//! `stagnation_tolerance · max(1, |q|∞)` after a fresh factorisation and no longer decreases
+//! tenfold per iteration is accepted as converged.
 
 use crate::linalg::{
     DenseMatrix, FaerDenseLu, LinearSolver, NewtonMatrix, Offset, Sink, SolverKind, newton_matrix,

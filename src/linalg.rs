@@ -163,7 +163,7 @@ pub enum SolverKind {
     /// Dense below [`DENSE_LIMIT`] unknowns, sparse above.
     #[default]
     Auto,
-    /// faer's dense partial-pivoting LU, full Newton steps.
+    /// An in-place dense partial-pivoting LU, full Newton steps.
     Dense,
     /// faer's sparse LU on a fixed pattern, factorisations reused as chord matrices.
     Sparse,
@@ -171,9 +171,9 @@ pub enum SolverKind {
 
 /// Up to this many unknowns `auto` uses the dense LU with full Newton steps; above, the sparse
 /// LU whose factorisation is reused as a chord matrix across iterations and steps. From
-/// `servodyn bench`: the sparse path wins from about 100 unknowns on (chain N = 10: 41 µs
-/// against 116 µs per step); below, both take 10-25 µs per step, and full Newton keeps the
-/// iteration count of small servo problems at 2-4.
+/// `servodyn bench`: the sparse path wins from about 60 unknowns on (chain N = 10, 130
+/// unknowns: 23 µs against 42 µs per step); below, both take 7-15 µs per step, and full
+/// Newton keeps the iteration count of small servo problems at 1-2.
 pub const DENSE_LIMIT: usize = 60;
 
 /// The Newton matrix of a step: assembled through a [`Sink`], factorised, solved.
