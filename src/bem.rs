@@ -93,18 +93,21 @@ pub struct StepSolution {
     pub factorisations: usize,
     /// The scaled residual at convergence.
     pub residual: f64,
+    /// max |Φ(q_{n+1})|, from the constraint rows of the converged residual.
+    pub constraint_violation: f64,
 }
 
 impl StepSolution {
     /// The solution from the converged unknowns x = [q_{n+1}, λ̄, μ] of a step with `n`
-    /// coordinates and `m` constraints; v_{n+1} = 2(q_{n+1} − q_n)/Δt − v_n (eq. 4).
+    /// coordinates and `m` constraints, and the step residual r there (norm and rows);
+    /// v_{n+1} = 2(q_{n+1} − q_n)/Δt − v_n (eq. 4).
     pub fn from_unknowns(
         start: &StepStart,
         x: &[f64],
         (n, m): (usize, usize),
         saturated: Vec<bool>,
         (iterations, factorisations): (usize, usize),
-        residual: f64,
+        (residual, r): (f64, &[f64]),
     ) -> Self {
         let q = x[..n].to_vec();
         let v = (0..n)
@@ -119,6 +122,7 @@ impl StepSolution {
             iterations,
             factorisations,
             residual,
+            constraint_violation: r[n..n + m].iter().fold(0.0, |a, x| a.max(x.abs())),
         }
     }
 }
@@ -394,7 +398,7 @@ impl<'s> BemStepper<'s> {
                     (n, self.constraints),
                     vec![false; self.system.actuators.len()],
                     (iteration, factorisations),
-                    norm,
+                    (norm, &r),
                 ));
             }
             if iteration == self.settings.max_iterations {

@@ -81,7 +81,7 @@ impl BemStepper<'_> {
                         (n, ny - n),
                         active.iter().map(|b| *b != Bound::Free).collect(),
                         (iteration, iteration),
-                        norm,
+                        (norm, &r),
                     ));
                 }
                 if iteration == self.settings.max_iterations {

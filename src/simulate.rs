@@ -136,6 +136,21 @@ pub struct RunError {
     pub partial: Box<Trajectory>,
 }
 
+/// The next entry of `history` (oldest first, one to four entries) by the polynomial through
+/// them: constant, linear, quadratic or cubic extrapolation.
+fn extrapolate(history: &[Vec<f64>]) -> Vec<f64> {
+    let weights: &[f64] = match history.len() {
+        1 => &[1.0],
+        2 => &[-1.0, 2.0],
+        3 => &[1.0, -3.0, 3.0],
+        _ => &[-1.0, 4.0, -6.0, 4.0],
+    };
+    let history = &history[history.len() - weights.len()..];
+    (0..history[0].len())
+        .map(|i| weights.iter().zip(history).map(|(w, h)| w * h[i]).sum())
+        .collect()
+}
+
 fn max_abs(x: &[f64]) -> f64 {
     x.iter().fold(0.0, |m, v| m.max(v.abs()))
 }
@@ -190,24 +205,10 @@ pub fn simulate_observed(
         // linearly from two, by Δt v_0 at the start), and λ̄ quadratically from the last
         // three steps: a better guess saves Newton iterations (the chain N = 3 converges in
         // one iteration instead of two, the three-bar servo in 1.9 instead of 2.8).
-        let guess: Vec<f64> = match n {
-            0 => (0..q0.len()).map(|i| q0[i] + grid.dt * v0[i]).collect(),
-            1 => {
-                let qp = &traj.q[n - 1];
-                (0..q0.len()).map(|i| 2.0 * q0[i] - qp[i]).collect()
-            }
-            2 => {
-                let (qp, qpp) = (&traj.q[n - 1], &traj.q[n - 2]);
-                (0..q0.len())
-                    .map(|i| 3.0 * (q0[i] - qp[i]) + qpp[i])
-                    .collect()
-            }
-            _ => {
-                let (qp, qpp, qppp) = (&traj.q[n - 1], &traj.q[n - 2], &traj.q[n - 3]);
-                (0..q0.len())
-                    .map(|i| 4.0 * (q0[i] + qpp[i]) - 6.0 * qp[i] - qppp[i])
-                    .collect()
-            }
+        let guess: Vec<f64> = if n == 0 {
+            (0..q0.len()).map(|i| q0[i] + grid.dt * v0[i]).collect()
+        } else {
+            extrapolate(&traj.q[n.saturating_sub(3)..=n])
         };
         let mu_guess = traj
             .torques
@@ -216,10 +217,7 @@ pub fn simulate_observed(
             .unwrap_or_else(|| vec![0.0; system.actuators.len()]);
         // λ̄ of the first step is unknown (traj.lambda[0] repeats the first step's).
         let lambda_guess = if n >= 3 {
-            let (l0, lp, lpp) = (&traj.lambda[n], &traj.lambda[n - 1], &traj.lambda[n - 2]);
-            (0..l0.len())
-                .map(|i| 3.0 * (l0[i] - lp[i]) + lpp[i])
-                .collect()
+            extrapolate(&traj.lambda[n - 2..=n])
         } else {
             traj.lambda[n].clone()
         };
@@ -244,7 +242,7 @@ pub fn simulate_observed(
         traj.saturated.push(solution.saturated);
         traj.energy.push(record);
         traj.constraint_violation
-            .push(max_abs(&system.constraint_values(&solution.q)));
+            .push(solution.constraint_violation);
         traj.iterations.push(solution.iterations);
         traj.factorisations.push(solution.factorisations);
         if n == 0 {

@@ -117,10 +117,7 @@ fn newton_matrix_with_every_law_matches_finite_differences() {
         let stepper = BemStepper::new(sys, s.newton);
         let mut rng = Rng::new(42);
         for _ in 0..20 {
-            let q0 = rng.vector(n, -2.0, 2.0);
-            let v0 = rng.vector(n, -1.0, 1.0);
-            let mut x: Vec<f64> = q0.iter().map(|q| q + rng.uniform(-0.01, 0.01)).collect();
-            x.extend(rng.vector(m, -3.0, 3.0));
+            let (q0, v0, x) = random_step_point(&mut rng, (n, m), 0.01);
             let start = StepStart {
                 step: 1,
                 t: 0.0,

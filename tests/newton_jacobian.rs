@@ -45,16 +45,13 @@ fn newton_matrix_matches_finite_differences_of_the_residual() {
     let stepper = BemStepper::new(sys, s.newton);
     let mut rng = Rng::new(11);
     for sample in 0..40 {
-        let q0 = rng.vector(n, -2.0, 2.0);
-        let v0 = rng.vector(n, -1.0, 1.0);
-        let mut x: Vec<f64> = q0.iter().map(|q| q + rng.uniform(-0.5, 0.5)).collect();
+        let (q0, v0, mut x) = random_step_point(&mut rng, (n, m), 0.5);
         // Small and large joint-angle steps.
         if sample % 2 == 0 {
             for a in &s.mechanism.angles {
                 x[a.coordinate] = q0[a.coordinate] + 1e-9;
             }
         }
-        x.extend(rng.vector(m, -3.0, 3.0));
         let start = StepStart {
             step: 1,
             t: 0.3,

@@ -44,18 +44,6 @@ impl Constraint for QuadraticConstraint {
         }
     }
 
-    fn add_discrete_jacobian_transpose_times(
-        &self,
-        q0: &[f64],
-        q1: &[f64],
-        lambda: &[f64],
-        out: &mut [f64],
-    ) {
-        for (f, &l) in self.functions.iter().zip(lambda) {
-            f.add_gradient(&Mid(q0, q1), l, out);
-        }
-    }
-
     /// One pass over each function's terms (the term lists of a long chain leave the cache
     /// between the Newton solves).
     fn add_step_residual(

@@ -38,14 +38,16 @@ pub trait Constraint: Send + Sync {
     fn jacobian(&self, q: &[f64], sink: &mut dyn Sink);
     /// Discrete Jacobian G(q_n, q_{n+1}) with G(q_n, q_{n+1})(q_{n+1} - q_n) = Φ(q_{n+1}) - Φ(q_n).
     fn discrete_jacobian(&self, q0: &[f64], q1: &[f64], sink: &mut dyn Sink);
-    /// Adds G(q_n, q_{n+1})ᵀ λ to `out` (the constraint forces of the step); by default
-    /// through [`Constraint::discrete_jacobian`].
-    fn add_discrete_jacobian_transpose_times(
+    /// The constraint's part of the step residual: Φ(q_{n+1}) into `values`, and
+    /// G(q_n, q_{n+1})ᵀ λ added to `forces` (by default through
+    /// [`Constraint::discrete_jacobian`]; elements override it to do both in one pass).
+    fn add_step_residual(
         &self,
         q0: &[f64],
         q1: &[f64],
         lambda: &[f64],
-        out: &mut [f64],
+        forces: &mut [f64],
+        values: &mut [f64],
     ) {
         struct TransposeTimes<'a> {
             lambda: &'a [f64],
@@ -56,19 +58,11 @@ pub trait Constraint: Send + Sync {
                 self.out[col] += value * self.lambda[row];
             }
         }
-        self.discrete_jacobian(q0, q1, &mut TransposeTimes { lambda, out });
-    }
-    /// The constraint's part of the step residual in one pass: Φ(q_{n+1}) into `values`, and
-    /// G(q_n, q_{n+1})ᵀ λ added to `forces`.
-    fn add_step_residual(
-        &self,
-        q0: &[f64],
-        q1: &[f64],
-        lambda: &[f64],
-        forces: &mut [f64],
-        values: &mut [f64],
-    ) {
-        self.add_discrete_jacobian_transpose_times(q0, q1, lambda, forces);
+        let mut forces = TransposeTimes {
+            lambda,
+            out: forces,
+        };
+        self.discrete_jacobian(q0, q1, &mut forces);
         self.value(q1, values);
     }
     /// ∂/∂q_{n+1} [G(q_n, q_{n+1})ᵀ λ], an n×n block, for the Newton matrix.

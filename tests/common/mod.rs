@@ -150,6 +150,23 @@ b = { body = "b", point = [0.0, 0.3] }
 
 /// Asserts the stepper's analytic Newton matrix at x against central differences of its
 /// residual, with the step `h(x_j)` and the tolerance `tol · max(1, max |A|)`.
+/// A random step start (q_n in [−2, 2], v_n in [−1, 1]) and unknowns x = [q_{n+1}, λ̄] with
+/// q_{n+1} within `spread` of q_n and λ̄ in [−3, 3], for `n` coordinates and `m` constraints.
+pub fn random_step_point(
+    rng: &mut Rng,
+    (n, m): (usize, usize),
+    spread: f64,
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let q0 = rng.vector(n, -2.0, 2.0);
+    let v0 = rng.vector(n, -1.0, 1.0);
+    let mut x: Vec<f64> = q0
+        .iter()
+        .map(|q| q + rng.uniform(-spread, spread))
+        .collect();
+    x.extend(rng.vector(m, -3.0, 3.0));
+    (q0, v0, x)
+}
+
 pub fn assert_newton_matrix(
     stepper: &BemStepper,
     start: &StepStart,
