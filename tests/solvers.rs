@@ -37,7 +37,7 @@ fn max_abs(a: &[Vec<f64>]) -> f64 {
 
 /// Two factorisations round differently, so two runs part by what the dynamics make of
 /// round-off. Most shipped runs stay within 1e-12 of each other; the fast heavy top turns a
-/// one-ulp change of its initial velocity into 1.0e-11 over its 10⁴ steps, which no
+/// one-ulp change of its initial velocity into 1e-11 to 4e-11 over its 10⁴ steps, which no
 /// factorisation in double precision can undercut. So each run is held to 1e-12 or, where
 /// the scenario itself amplifies round-off more, to a few times its one-ulp sensitivity.
 #[test]
