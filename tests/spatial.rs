@@ -5,6 +5,7 @@
 mod common;
 
 use common::*;
+use nalgebra::Vector3;
 use servodyn::bem::BemStepper;
 
 /// Three spatial bodies (the second with its orthonormality on the rows of D): on a spherical
@@ -209,6 +210,88 @@ fn the_heavy_top_conserves_energy_and_vertical_momentum() {
 #[test]
 fn with_row_orthonormality_the_top_conserves_energy_and_axial_momentum() {
     check_top("rows", 2, 1);
+}
+
+/// Why no step of this form can keep both momenta: with Δq = Δt v̄ and a constant mass matrix,
+/// the energy, L_z and the axial momentum are all kept exactly only if every constraint force
+/// is orthogonal to Δq, ξ_z m and ξ_3 m (m the mid-point, ξ_z the rotation about e_z, ξ_3 the
+/// rotation of d1, d2 about d3). That fixes the 9-dimensional force space as the complement of
+/// those three vectors, and so the third tangent direction as the part of Δq outside the span
+/// of ξ_z m and ξ_3 m. Along the top's run that part points along the nutation (the rotation
+/// about e_z × d3) except near the turning points of the nutation, where Δq lies almost in the
+/// span and the required force direction is off by an O(1) angle that does not shrink with Δt.
+#[test]
+fn keeping_both_momenta_would_tilt_the_constraint_forces_at_the_nutation_turning_points() {
+    for (dt, largest) in [(1e-3, 0.2), (5e-4, 0.2)] {
+        let s = shipped(
+            "heavy_top.toml",
+            &[&format!("time.dt={dt}"), "time.end=3.0"],
+        );
+        let traj = run(&s);
+        let top = &s.mechanism.spatial[0];
+        let ez = Vector3::z();
+        let mut angles = Vec::new();
+        for w in traj.q.windows(2) {
+            let mid: Vec<f64> = w[0].iter().zip(&w[1]).map(|(a, b)| 0.5 * (a + b)).collect();
+            let dq: Vec<f64> = w[1].iter().zip(&w[0]).map(|(a, b)| a - b).collect();
+            let d = |i| top.director_value(&mid, i);
+            let node = ez.cross(&d(2)).normalize();
+            let rotated = |axis: Vector3<f64>| {
+                let mut out = vec![axis.cross(&top.centre(&mid))];
+                out.extend((0..3).map(|i| axis.cross(&d(i))));
+                out
+            };
+            let spin = vec![Vector3::zeros(), d(1), -d(0), Vector3::zeros()];
+            let step: Vec<Vector3<f64>> = (0..4)
+                .map(|b| Vector3::from_column_slice(&dq[top.offset + 3 * b..][..3]))
+                .collect();
+            let span = [rotated(ez), spin];
+            let (a, b) = (outside(&step, &span), outside(&rotated(node), &span));
+            angles.push(
+                (dot(&a, &b).abs() / (dot(&a, &a) * dot(&b, &b)).sqrt())
+                    .min(1.0)
+                    .acos(),
+            );
+        }
+        let mut sorted = angles.clone();
+        sorted.sort_by(f64::total_cmp);
+        let (median, max) = (sorted[sorted.len() / 2], sorted[sorted.len() - 1]);
+        eprintln!(
+            "Δt = {dt}: angle to the nutation direction, median {median:.1e}, largest {max:.2}"
+        );
+        assert!(
+            median <= 1e-2,
+            "away from the turning points Δq selects the nutation"
+        );
+        assert!(
+            max >= largest,
+            "at a turning point the selected direction is off by O(1)"
+        );
+    }
+}
+
+type Stacked = [Vector3<f64>];
+
+fn dot(a: &Stacked, b: &Stacked) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x.dot(y)).sum()
+}
+
+/// The part of `x` orthogonal to the span of `basis` (Gram–Schmidt).
+fn outside(x: &Stacked, basis: &[Vec<Vector3<f64>>]) -> Vec<Vector3<f64>> {
+    let mut done: Vec<Vec<Vector3<f64>>> = Vec::new();
+    let remove = |mut y: Vec<Vector3<f64>>, done: &[Vec<Vector3<f64>>]| {
+        for u in done {
+            let c = dot(u, &y);
+            y.iter_mut().zip(u).for_each(|(a, b)| *a -= b * c);
+        }
+        y
+    };
+    for b in basis {
+        let u = remove(b.clone(), &done);
+        let n = dot(&u, &u).sqrt();
+        done.push(u.iter().map(|x| x / n).collect());
+    }
+    remove(x.to_vec(), &done)
 }
 
 /// A body sliding on a prismatic joint along a fixed incline under gravity: the slide
