@@ -30,6 +30,7 @@ use crate::linalg::{
     DenseMatrix, FaerDenseLu, LinearSolver, NewtonMatrix, Offset, Sink, SolverKind, newton_matrix,
 };
 use crate::model::System;
+use crate::model::angle::product_step_residual;
 use crate::quadratic::QuadraticBank;
 
 /// Newton settings of the BEM step.
@@ -174,13 +175,22 @@ pub struct BemStepper<'s> {
     segments: Vec<Segment>,
 }
 
-/// The rows of one constraint, and its first function in the bank if it is packed there
-/// (kept beside the constraints so that the residual does not touch a packed constraint's
-/// object at all).
+/// The rows of one constraint, and where its functions are in the bank if they are packed
+/// there (kept beside the constraints so that the residual does not touch a packed
+/// constraint's object at all).
 struct Segment {
     row: usize,
     rows: usize,
-    bank: Option<usize>,
+    packed: Packed,
+}
+
+enum Packed {
+    /// Evaluated through the constraint's own `add_step_residual`.
+    No,
+    /// Quadratic rows, the first at this bank index.
+    Rows(usize),
+    /// a sin Θ − b cos Θ with a and b at these bank indices.
+    Product { theta: usize, a: usize, b: usize },
 }
 
 impl<'s> BemStepper<'s> {
@@ -202,11 +212,22 @@ impl<'s> BemStepper<'s> {
         let mut bank = QuadraticBank::default();
         let mut segments = Vec::with_capacity(system.constraints.len());
         system.for_each_constraint(|row, c| {
-            let packed = c.quadratic_functions().map(|f| bank.push(f));
+            let packed = if let Some(f) = c.quadratic_functions() {
+                Packed::Rows(bank.push(f))
+            } else if let Some(p) = c.product_form() {
+                let first = bank.push(&[p.a.clone(), p.b.clone()]);
+                Packed::Product {
+                    theta: p.theta,
+                    a: first,
+                    b: first + 1,
+                }
+            } else {
+                Packed::No
+            };
             segments.push(Segment {
                 row,
                 rows: c.rows(),
-                bank: packed,
+                packed,
             });
         });
         let mean_residual_scale = residual_scale.iter().sum::<f64>() / n.max(1) as f64;
@@ -276,8 +297,8 @@ impl<'s> BemStepper<'s> {
         }
         for (c, segment) in sys.constraints.iter().zip(&self.segments) {
             let rows = segment.row..segment.row + segment.rows;
-            match segment.bank {
-                Some(first) => self.bank.values_and_add_mid_gradients(
+            match segment.packed {
+                Packed::Rows(first) => self.bank.values_and_add_mid_gradients(
                     first,
                     q0,
                     q1,
@@ -285,7 +306,19 @@ impl<'s> BemStepper<'s> {
                     &mut rc[rows],
                     rq,
                 ),
-                None => c.add_step_residual(q0, q1, &lambda[rows.clone()], rq, &mut rc[rows]),
+                Packed::Product { theta, a, b } => {
+                    let bank = &self.bank;
+                    rc[segment.row] = product_step_residual(
+                        theta,
+                        q0,
+                        q1,
+                        lambda[segment.row],
+                        rq,
+                        |w, out| bank.values_and_add_mid_gradient(a, q0, q1, w, out),
+                        |w, out| bank.values_and_add_mid_gradient(b, q0, q1, w, out),
+                    );
+                }
+                Packed::No => c.add_step_residual(q0, q1, &lambda[rows.clone()], rq, &mut rc[rows]),
             }
         }
     }

@@ -164,19 +164,7 @@ impl Quadratic {
         w: f64,
         out: &mut [f64],
     ) -> (f64, f64) {
-        let (mut l0, mut l1, mut b0, mut b1) = (-0.0, -0.0, -0.0, -0.0);
-        for &(k, g) in &self.linear {
-            l0 += g * q0[k];
-            l1 += g * q1[k];
-            out[k] += w * g;
-        }
-        for &(i, j, h) in &self.bilinear {
-            b0 += h * q0[i] * q0[j];
-            b1 += h * q1[i] * q1[j];
-            out[i] += w * h * (0.5 * (q0[j] + q1[j]));
-            out[j] += w * h * (0.5 * (q0[i] + q1[i]));
-        }
-        (self.constant + l0 + b0, self.constant + l1 + b1)
+        values_and_add_mid_gradient(self.constant, &self.linear, &self.bilinear, q0, q1, w, out)
     }
 
     /// Adds `w ∇f(q)` as row `row` of a matrix.
@@ -255,6 +243,32 @@ fn value_and_add_gradient<Q: Coords + ?Sized, P: Coords + ?Sized>(
     value
 }
 
+/// f(q_n), f(q_{n+1}) and `w ∇f(q_{n+1/2})` added into `out` in one pass over the terms of a
+/// function (of a [`Quadratic`] or a [`QuadraticBank`]).
+fn values_and_add_mid_gradient(
+    constant: f64,
+    linear: &[(usize, f64)],
+    bilinear: &[(usize, usize, f64)],
+    q0: &[f64],
+    q1: &[f64],
+    w: f64,
+    out: &mut [f64],
+) -> (f64, f64) {
+    let (mut l0, mut l1, mut b0, mut b1) = (-0.0, -0.0, -0.0, -0.0);
+    for &(k, g) in linear {
+        l0 += g * q0[k];
+        l1 += g * q1[k];
+        out[k] += w * g;
+    }
+    for &(i, j, h) in bilinear {
+        b0 += h * q0[i] * q0[j];
+        b1 += h * q1[i] * q1[j];
+        out[i] += w * h * (0.5 * (q0[j] + q1[j]));
+        out[j] += w * h * (0.5 * (q0[i] + q1[i]));
+    }
+    (constant + l0 + b0, constant + l1 + b1)
+}
+
 /// The terms of many quadratic functions in one contiguous store, for the step residual of
 /// the quadratic constraint rows of a system: on long chains the terms of separately
 /// allocated functions are fetched from main memory one by one at every residual.
@@ -282,6 +296,28 @@ impl QuadraticBank {
             self.starts.push((self.linear.len(), self.bilinear.len()));
         }
         first
+    }
+
+    /// Function `f` at q_n and q_{n+1}, and `w ∇f(q_{n+1/2})` added into `out`, as
+    /// [`Quadratic::values_and_add_mid_gradient`] gives it.
+    pub fn values_and_add_mid_gradient(
+        &self,
+        f: usize,
+        q0: &[f64],
+        q1: &[f64],
+        w: f64,
+        out: &mut [f64],
+    ) -> (f64, f64) {
+        let ((l0, b0), (l1, b1)) = (self.starts[f], self.starts[f + 1]);
+        values_and_add_mid_gradient(
+            self.constant[f],
+            &self.linear[l0..l1],
+            &self.bilinear[b0..b1],
+            q0,
+            q1,
+            w,
+            out,
+        )
     }
 
     /// For functions `first..first + values.len()`: f(q1) into `values` and

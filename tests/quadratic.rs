@@ -108,3 +108,42 @@ fn the_packed_bank_evaluates_every_function_as_it_does_alone() {
         }
     }
 }
+
+/// The step residual of an augmented angle from the packed bank (as the stepper evaluates it)
+/// is bit for bit the angle's own `add_step_residual`.
+#[test]
+fn an_angle_evaluated_from_the_bank_is_the_angle_evaluated_alone() {
+    use servodyn::model::Constraint;
+    use servodyn::model::angle::{AugmentedAngle, product_step_residual};
+    use servodyn::quadratic::QuadraticBank;
+    let mut rng = Rng::new(48);
+    let n = 9;
+    for _ in 0..100 {
+        let vector = |rng: &mut Rng| [affine(rng, n - 1), affine(rng, n - 1)];
+        let (ua, ub) = (vector(&mut rng), vector(&mut rng));
+        let angle = AugmentedAngle::between("j", n - 1, &ua, &ub);
+        let p = angle.product_form().expect("an angle has the product form");
+        let mut bank = QuadraticBank::default();
+        bank.push(&[Quadratic::constant(1.0)]);
+        let first = bank.push(&[p.a.clone(), p.b.clone()]);
+        let (q0, q1) = (rng.vector(n, -2.0, 2.0), rng.vector(n, -2.0, 2.0));
+        let lambda = rng.uniform(-3.0, 3.0);
+        let mut alone = rng.vector(n, -1.0, 1.0);
+        let mut packed = alone.clone();
+        let mut value = [f64::NAN];
+        angle.add_step_residual(&q0, &q1, &[lambda], &mut alone, &mut value);
+        let from_bank = product_step_residual(
+            p.theta,
+            &q0,
+            &q1,
+            lambda,
+            &mut packed,
+            |w, out| bank.values_and_add_mid_gradient(first, &q0, &q1, w, out),
+            |w, out| bank.values_and_add_mid_gradient(first + 1, &q0, &q1, w, out),
+        );
+        assert_eq!(value[0].to_bits(), from_bank.to_bits());
+        for k in 0..n {
+            assert_eq!(packed[k].to_bits(), alone[k].to_bits(), "entry {k}");
+        }
+    }
+}

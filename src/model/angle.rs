@@ -36,6 +36,43 @@ pub fn sinc_derivative(h: f64) -> f64 {
     }
 }
 
+/// The parts of Φ = a(q) sin Θ − b(q) cos Θ, for [`Constraint::product_form`].
+#[derive(Debug, Clone, Copy)]
+pub struct ProductForm<'a> {
+    /// Index of Θ in q.
+    pub theta: usize,
+    /// a(q).
+    pub a: &'a Quadratic,
+    /// b(q).
+    pub b: &'a Quadratic,
+}
+
+/// The step residual of Φ = a sin Θ − b cos Θ (eq. 41 with averages, see the module notes):
+/// λ times the discrete Jacobian's row added into `forces`, Φ(q_{n+1}) returned. `a` and `b`
+/// are called with a weight w and `forces`, add w ∇a(q_{n+1/2}) (resp. ∇b) and return the
+/// function at q_n and q_{n+1}, so that the terms may come from a [`Quadratic`] or from the
+/// packed bank.
+pub fn product_step_residual(
+    theta: usize,
+    q0: &[f64],
+    q1: &[f64],
+    lambda: f64,
+    forces: &mut [f64],
+    a: impl FnOnce(f64, &mut [f64]) -> (f64, f64),
+    b: impl FnOnce(f64, &mut [f64]) -> (f64, f64),
+) -> f64 {
+    let (t0, t1) = (q0[theta], q1[theta]);
+    let ((s0, c0), (s1, c1)) = (t0.sin_cos(), t1.sin_cos());
+    let (s_bar, c_bar) = (0.5 * (s0 + s1), 0.5 * (c0 + c1));
+    let (a0, a1) = a(lambda * s_bar, forces);
+    let (b0, b1) = b(-lambda * c_bar, forces);
+    let (a_bar, b_bar) = (0.5 * (a0 + a1), 0.5 * (b0 + b1));
+    let (sm, cm) = (0.5 * (t0 + t1)).sin_cos();
+    let sc = sinc(0.5 * (t1 - t0));
+    forces[theta] += lambda * (a_bar * cm + b_bar * sm) * sc;
+    a1 * s1 - b1 * c1
+}
+
 /// The constraint Φ = a(q) sin Θ − b(q) cos Θ on the augmented coordinate `theta`.
 #[derive(Debug, Clone)]
 pub struct AugmentedAngle {
@@ -111,21 +148,23 @@ impl Constraint for AugmentedAngle {
         forces: &mut [f64],
         values: &mut [f64],
     ) {
-        let l = lambda[0];
-        let (t0, t1) = (q0[self.theta], q1[self.theta]);
-        let ((s0, c0), (s1, c1)) = (t0.sin_cos(), t1.sin_cos());
-        let (s_bar, c_bar) = (0.5 * (s0 + s1), 0.5 * (c0 + c1));
-        let (a0, a1) = self
-            .a
-            .values_and_add_mid_gradient(q0, q1, l * s_bar, forces);
-        let (b0, b1) = self
-            .b
-            .values_and_add_mid_gradient(q0, q1, -l * c_bar, forces);
-        let (a_bar, b_bar) = (0.5 * (a0 + a1), 0.5 * (b0 + b1));
-        let (sm, cm) = (0.5 * (t0 + t1)).sin_cos();
-        let sc = sinc(0.5 * (t1 - t0));
-        forces[self.theta] += l * (a_bar * cm + b_bar * sm) * sc;
-        values[0] = a1 * s1 - b1 * c1;
+        values[0] = product_step_residual(
+            self.theta,
+            q0,
+            q1,
+            lambda[0],
+            forces,
+            |w, out| self.a.values_and_add_mid_gradient(q0, q1, w, out),
+            |w, out| self.b.values_and_add_mid_gradient(q0, q1, w, out),
+        );
+    }
+
+    fn product_form(&self) -> Option<ProductForm<'_>> {
+        Some(ProductForm {
+            theta: self.theta,
+            a: &self.a,
+            b: &self.b,
+        })
     }
 
     fn discrete_jacobian_transpose_derivative(

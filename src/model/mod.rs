@@ -26,6 +26,7 @@ pub mod spring;
 
 use crate::linalg::{Offset, Sink};
 use crate::quadratic::Quadratic;
+pub use angle::ProductForm;
 
 /// Holonomic constraints Φ(q) ∈ ℝ^len.
 pub trait Constraint: Send + Sync {
@@ -70,6 +71,12 @@ pub trait Constraint: Send + Sync {
     /// Jacobian as its discrete Jacobian: the step residual then evaluates all such rows of
     /// the system from one packed copy of their terms ([`crate::quadratic::QuadraticBank`]).
     fn quadratic_functions(&self) -> Option<&[Quadratic]> {
+        None
+    }
+    /// The parts of a constraint Φ = a(q) sin Θ − b(q) cos Θ with a, b quadratic (an
+    /// augmented angle, eq. 33): the step residual then evaluates a and b from the packed
+    /// bank too.
+    fn product_form(&self) -> Option<ProductForm<'_>> {
         None
     }
     /// ∂/∂q_{n+1} [G(q_n, q_{n+1})ᵀ λ], an n×n block, for the Newton matrix.
