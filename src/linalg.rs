@@ -178,9 +178,11 @@ pub const DENSE_LIMIT: usize = 60;
 
 /// The Newton matrix of a step: assembled through a [`Sink`], factorised, solved.
 pub trait NewtonMatrix {
-    /// Assembles the matrix afresh with `fill` and factorises it; `false` if singular.
+    /// Assembles the matrix afresh with `fill` and factorises it; `false` if the
+    /// factorisation fails (a singular matrix may also factorise and fail at the solve).
     fn factor(&mut self, fill: &mut dyn FnMut(&mut dyn Sink)) -> bool;
-    /// Solves with the last factorisation.
+    /// Solves with the last factorisation; `None` without one or if the solution is not
+    /// finite.
     fn solve(&mut self, b: &[f64]) -> Option<Vec<f64>>;
     /// Whether a factorisation is worth keeping from one step to the next as a chord matrix
     /// (when factorising costs much more than evaluating a residual).
@@ -319,9 +321,28 @@ pub struct SparseNewton {
     pattern: Option<SparsePattern>,
     /// The numeric factors and row interchanges, kept so that their storage is reused.
     lu: faer::sparse::linalg::lu::simplicial::SimplicialLu<Ix, f64>,
-    row_perm: Vec<Ix>,
-    row_perm_inv: Vec<Ix>,
+    /// The row interchanges: arrays while a factorisation writes them, a validated
+    /// permutation for the solves (validating both arrays at every solve cost 3% of the
+    /// N = 1000 chain).
+    rows: RowPerm,
     factored: bool,
+}
+
+enum RowPerm {
+    Arrays(Vec<Ix>, Vec<Ix>),
+    Checked(faer::perm::Perm<Ix>),
+}
+
+impl RowPerm {
+    fn into_arrays(self) -> (Vec<Ix>, Vec<Ix>) {
+        match self {
+            RowPerm::Arrays(forward, inverse) => (forward, inverse),
+            RowPerm::Checked(p) => {
+                let (forward, inverse) = p.into_arrays();
+                (forward.into_vec(), inverse.into_vec())
+            }
+        }
+    }
 }
 
 struct SparsePattern {
@@ -331,8 +352,7 @@ struct SparsePattern {
     /// Position of each assembled entry among the values of `structure` (duplicates add).
     slots: Vec<usize>,
     values: Vec<f64>,
-    col_perm: Vec<Ix>,
-    col_perm_inv: Vec<Ix>,
+    col_perm: faer::perm::Perm<Ix>,
     /// Work space of the numeric factorisation and of the solves.
     work: faer::dyn_stack::MemBuffer,
 }
@@ -345,8 +365,7 @@ impl SparseNewton {
             entries: Triplets::default(),
             pattern: None,
             lu: faer::sparse::linalg::lu::simplicial::SimplicialLu::new(),
-            row_perm: vec![0; n],
-            row_perm_inv: vec![0; n],
+            rows: RowPerm::Arrays(vec![0; n], vec![0; n]),
             factored: false,
         }
     }
@@ -405,8 +424,11 @@ impl SparseNewton {
             values: vec![0.0; nnz],
             structure,
             slots,
-            col_perm,
-            col_perm_inv,
+            col_perm: faer::perm::Perm::new_checked(
+                col_perm.into_boxed_slice(),
+                col_perm_inv.into_boxed_slice(),
+                n,
+            ),
             work,
         })
     }
@@ -437,28 +459,38 @@ impl NewtonMatrix for SparseNewton {
             p.values[slot] += v;
         }
         let a = faer::sparse::SparseColMatRef::new(p.structure.as_ref(), &p.values);
-        let col_perm = faer::perm::PermRef::new_checked(&p.col_perm, &p.col_perm_inv, self.n);
+        let rows = std::mem::replace(&mut self.rows, RowPerm::Arrays(Vec::new(), Vec::new()));
+        let (mut forward, mut inverse) = rows.into_arrays();
         self.factored = faer::sparse::linalg::lu::simplicial::factorize_simplicial_numeric_lu(
-            &mut self.row_perm,
-            &mut self.row_perm_inv,
+            &mut forward,
+            &mut inverse,
             &mut self.lu,
             a,
-            col_perm,
+            p.col_perm.as_ref(),
             faer::dyn_stack::MemStack::new(&mut p.work),
         )
         .is_ok();
+        self.rows = if self.factored {
+            RowPerm::Checked(faer::perm::Perm::new_checked(
+                forward.into_boxed_slice(),
+                inverse.into_boxed_slice(),
+                self.n,
+            ))
+        } else {
+            RowPerm::Arrays(forward, inverse)
+        };
         self.factored
     }
 
     fn solve(&mut self, b: &[f64]) -> Option<Vec<f64>> {
-        if !self.factored {
+        let (true, RowPerm::Checked(rows)) = (self.factored, &self.rows) else {
             return None;
-        }
+        };
         let p = self.pattern.as_mut()?;
         let mut out = b.to_vec();
         self.lu.solve_in_place_with_conj(
-            faer::perm::PermRef::new_checked(&self.row_perm, &self.row_perm_inv, self.n),
-            faer::perm::PermRef::new_checked(&p.col_perm, &p.col_perm_inv, self.n),
+            rows.as_ref(),
+            p.col_perm.as_ref(),
             faer::Conj::No,
             faer::MatMut::from_column_major_slice_mut(&mut out, b.len(), 1),
             faer::Par::Seq,
