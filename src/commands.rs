@@ -7,8 +7,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::figures::{
-    Labelled, coordinate_figure, energy_comparison, residual_figure, servo_error_figure,
-    strobe_figure, torque_comparison,
+    Labelled, coordinate_figure, director_trace_figure, energy_comparison, integrals_figure,
+    residual_figure, servo_error_figure, strobe_figure, torque_comparison,
 };
 use crate::mechanism::Mechanism;
 use crate::model::input::{PrescribedForce, TimeFunction};
@@ -1211,6 +1211,44 @@ pub fn figures(scenarios: &Path, out: &Path) -> Result<Vec<PathBuf>, Failure> {
         "Spatial arm",
         &labelled[1],
         12,
+    )
+    .map_err(fail)?;
+
+    // The heavy top: its axis seen from above, and what each form of the orthonormality
+    // constraints conserves.
+    let top_file = scenarios.join("heavy_top.toml");
+    let columns = load_and_run(&top_file, &[])?;
+    let name = columns
+        .scenario
+        .mechanism
+        .spatial
+        .first()
+        .map(|b| b.name.clone())
+        .ok_or_else(|| Failure::Input("heavy_top.toml has no spatial body".into()))?;
+    let rows = load_and_run(
+        &top_file,
+        &[format!("spatial_bodies.{name}.orthonormality=\"rows\"")],
+    )?;
+    let runs = [("columns".to_string(), columns), ("rows".to_string(), rows)];
+    let mut labelled = as_labelled(&runs);
+    labelled[0].label = "10 s, Δt = 1 ms".into();
+    director_trace_figure(
+        &file("heavy_top_axis.png"),
+        "Heavy top: its axis seen from above",
+        &labelled[0],
+        0,
+        2,
+        20,
+    )
+    .map_err(fail)?;
+    labelled[0].label = "orthonormality of the columns, d_i·d_j = δ_ij (default)".into();
+    labelled[1].label = "orthonormality of the rows, D Dᵀ = I".into();
+    integrals_figure(
+        &file("heavy_top_integrals.png"),
+        "Heavy top: energy and angular momenta over 10⁴ steps",
+        &labelled,
+        0,
+        2,
     )
     .map_err(fail)?;
 

@@ -180,6 +180,7 @@ pub fn strobe_figure(
             frames: pictures,
             target,
             followed,
+            followed_label: "servo point, as computed".into(),
             axes: if spatial {
                 (
                     "in the view plane, horizontal [m]".into(),
@@ -223,6 +224,109 @@ pub fn servo_error_figure(path: &Path, title: &str, runs: &[Labelled]) -> Result
                             .collect(),
                         color: k,
                         dashed: false,
+                    }
+                })
+                .collect(),
+        })
+        .collect();
+    panels(path, title, &list)
+}
+
+/// The director `axis` of spatial body `body` as a unit vector seen from above (its x and y
+/// components; the origin is the vertical): at about `frames` regular times (faint), at the
+/// end (bold), and the path of its tip — for a top, precession with nutation.
+pub fn director_trace_figure(
+    path: &Path,
+    title: &str,
+    run: &Labelled,
+    body: usize,
+    axis: usize,
+    frames: usize,
+) -> Result<(), String> {
+    let b = &run.mechanism.spatial[body];
+    let traj = run.trajectory;
+    let seen = |q: &[f64]| {
+        let d = b.director_value(q, axis);
+        (d.x, d.y)
+    };
+    let every = (traj.len() / frames.max(1)).max(1);
+    let mut pictures: Vec<_> = traj.q.iter().step_by(every).collect();
+    pictures.push(traj.q.last().expect("a run has a first state"));
+    strobe(
+        path,
+        &Strobe {
+            title: format!("{title} ({})", run.label),
+            frames: pictures
+                .into_iter()
+                .map(|q| vec![(body, vec![(0.0, 0.0), seen(q)])])
+                .collect(),
+            target: Vec::new(),
+            // Thick lines through many tiny segments draw ragged: about 2000 points.
+            followed: traj
+                .q
+                .iter()
+                .step_by((traj.len() / 2000).max(1))
+                .chain(traj.q.last())
+                .map(|q| seen(q))
+                .collect(),
+            followed_label: format!("tip of d{} ({})", axis + 1, b.name),
+            axes: (format!("d{}·e_x", axis + 1), format!("d{}·e_y", axis + 1)),
+        },
+    )
+}
+
+/// The relative change (X − X₀)/|X₀| of the energy H, of the vertical angular momentum L_z
+/// and of the angular momentum along the director `axis` of spatial body `body`, one panel
+/// each, one curve per run: what a symmetric top conserves.
+pub fn integrals_figure(
+    path: &Path,
+    title: &str,
+    runs: &[Labelled],
+    body: usize,
+    axis: usize,
+) -> Result<(), String> {
+    type Integral<'f> = Box<dyn Fn(&Labelled, usize) -> f64 + 'f>;
+    let quantities: [(String, Integral); 3] = [
+        (
+            "energy H".into(),
+            Box::new(|r: &Labelled, n: usize| r.trajectory.energy[n].hamiltonian()),
+        ),
+        (
+            "vertical angular momentum L_z".into(),
+            Box::new(|r: &Labelled, n: usize| {
+                let t = r.trajectory;
+                r.mechanism.spatial_angular_momentum(&t.q[n], &t.v[n]).z
+            }),
+        ),
+        (
+            format!("angular momentum along d{}", axis + 1),
+            Box::new(move |r: &Labelled, n: usize| {
+                let t = r.trajectory;
+                let d = r.mechanism.spatial[body].director_value(&t.q[n], axis);
+                r.mechanism
+                    .spatial_angular_momentum(&t.q[n], &t.v[n])
+                    .dot(&d)
+            }),
+        ),
+    ];
+    let list: Vec<Panel> = quantities
+        .iter()
+        .map(|(name, f)| Panel {
+            title: format!("{name}: relative change"),
+            x_label: "t [s]".into(),
+            y_label: "(X − X₀)/|X₀|".into(),
+            series: runs
+                .iter()
+                .enumerate()
+                .map(|(k, r)| {
+                    let x0 = f(r, 0);
+                    Series {
+                        label: r.label.clone(),
+                        points: (0..r.trajectory.len())
+                            .map(|n| (r.trajectory.energy[n].t, (f(r, n) - x0) / x0.abs()))
+                            .collect(),
+                        color: k,
+                        dashed: k > 0,
                     }
                 })
                 .collect(),

@@ -76,9 +76,14 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// Tick labels without "-0" and with a sensible number of digits.
-fn tick(v: &f64) -> String {
-    let v = if v.abs() < 1e-300 { 0.0 } else { *v };
+/// Tick labels without "-0" and with a sensible number of digits; `span` is the axis range
+/// (a tick that is zero up to rounding of the range, say -1e-16 on a unit axis, reads 0).
+fn tick(v: &f64, span: f64) -> String {
+    let v = if v.abs() <= 1e-9 * span.abs() {
+        0.0
+    } else {
+        *v
+    };
     let a = v.abs();
     if a != 0.0 && !(1e-3..1e5).contains(&a) {
         format!("{v:.1e}")
@@ -163,8 +168,8 @@ where
         .configure_mesh()
         .x_desc(panel.x_label.as_str())
         .y_desc(panel.y_label.as_str())
-        .x_label_formatter(&tick)
-        .y_label_formatter(&tick)
+        .x_label_formatter(&|v| tick(v, x1 - x0))
+        .y_label_formatter(&|v| tick(v, y1 - y0))
         .label_style(("sans-serif", 15))
         .axis_desc_style(("sans-serif", 17))
         .light_line_style(WHITE.mix(0.0))
@@ -205,6 +210,8 @@ pub struct Strobe {
     pub target: Vec<(f64, f64)>,
     /// The path of the servo point (may be empty).
     pub followed: Vec<(f64, f64)>,
+    /// The legend entry of `followed`.
+    pub followed_label: String,
     /// Axis labels (x, y) with units.
     pub axes: (String, String),
 }
@@ -249,8 +256,8 @@ pub fn strobe(path: &Path, s: &Strobe) -> Result<(), String> {
             .configure_mesh()
             .x_desc(s.axes.0.as_str())
             .y_desc(s.axes.1.as_str())
-            .x_label_formatter(&tick)
-            .y_label_formatter(&tick)
+            .x_label_formatter(&|v| tick(v, x1 - x0))
+            .y_label_formatter(&|v| tick(v, y1 - y0))
             .label_style(("sans-serif", 15))
             .axis_desc_style(("sans-serif", 17))
             .light_line_style(WHITE.mix(0.0))
@@ -281,7 +288,7 @@ pub fn strobe(path: &Path, s: &Strobe) -> Result<(), String> {
             chart
                 .draw_series(LineSeries::new(s.followed.clone(), red.stroke_width(3)))
                 .map_err(|e| e.to_string())?
-                .label("servo point, as computed")
+                .label(s.followed_label.as_str())
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 24, y)], red.stroke_width(3))
                 });
