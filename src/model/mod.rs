@@ -74,8 +74,9 @@ pub trait Constraint: Send + Sync {
         None
     }
     /// The parts of a constraint Φ = a(q) sin Θ − b(q) cos Θ with a, b quadratic (an
-    /// augmented angle, eq. 33): the step residual then evaluates a and b from the packed
-    /// bank too.
+    /// augmented angle, eq. 33) whose step residual is
+    /// [`angle::product_step_residual`]: the stepper then evaluates it with a and b from the
+    /// packed bank instead of calling `add_step_residual`.
     fn product_form(&self) -> Option<ProductForm<'_>> {
         None
     }
