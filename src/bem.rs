@@ -69,7 +69,7 @@ impl Default for NewtonSettings {
 pub struct StepError {
     /// The step number n + 1 that failed.
     pub step: usize,
-    /// Its end time t_{n+1} [s].
+    /// Its end time t_{n+1} \[s\].
     pub time: f64,
     /// Newton iterations done.
     pub iterations: usize,
@@ -138,9 +138,9 @@ impl StepSolution {
 pub struct StepStart<'a> {
     /// The number n + 1 of the step, for messages.
     pub step: usize,
-    /// t_n [s].
+    /// t_n \[s\].
     pub t: f64,
-    /// Δt [s].
+    /// Δt \[s\].
     pub dt: f64,
     /// q_n.
     pub q: &'a [f64],

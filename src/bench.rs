@@ -48,7 +48,7 @@ pub struct BenchRow {
     pub unknowns: usize,
     /// Steps timed.
     pub steps: usize,
-    /// Wall time per step [µs], best of the repeats.
+    /// Wall time per step \[µs\], best of the repeats.
     pub micros_per_step: f64,
     /// Mean Newton iterations per step.
     pub iterations_per_step: f64,
@@ -102,7 +102,7 @@ pub fn time_scenario(
     })
 }
 
-/// Peak resident memory of this process [MiB], from /proc (Linux); `None` elsewhere.
+/// Peak resident memory of this process \[MiB\], from /proc (Linux); `None` elsewhere.
 pub fn peak_memory_mib() -> Option<f64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;

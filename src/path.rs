@@ -32,9 +32,9 @@ pub fn poly9(tau: f64) -> (f64, f64, f64) {
 /// A waypoint: the path is at `point` at time `t`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Waypoint {
-    /// Time [s].
+    /// Time \[s\].
     pub t: f64,
-    /// Position [m].
+    /// Position \[m\].
     pub point: Vec<f64>,
 }
 

@@ -15,7 +15,7 @@ pub struct ActuatorStats {
     pub rms: f64,
     /// The limits [lo, hi], if any.
     pub limit: Option<[f64; 2]>,
-    /// Time spent at a limit [s].
+    /// Time spent at a limit \[s\].
     pub saturated_time: f64,
 }
 
@@ -24,37 +24,37 @@ pub struct ActuatorStats {
 pub struct Summary {
     /// Number of steps.
     pub steps: usize,
-    /// t_0 [s].
+    /// t_0 \[s\].
     pub start_time: f64,
-    /// Time of the last state [s].
+    /// Time of the last state \[s\].
     pub end_time: f64,
-    /// Δt [s].
+    /// Δt \[s\].
     pub dt: f64,
     /// Mean Newton iterations per step.
     pub iterations_mean: f64,
     /// Most Newton iterations of a step.
     pub iterations_max: usize,
-    /// max |R_n| [J].
+    /// max |R_n| \[J\].
     pub max_residual: f64,
-    /// E = max(T + |V|) [J].
+    /// E = max(T + |V|) \[J\].
     pub energy_scale: f64,
-    /// max |H| over the run [J].
+    /// max |H| over the run \[J\].
     pub max_abs_hamiltonian: f64,
     /// max |Φ| over the states.
     pub max_constraint: f64,
-    /// H_0 [J].
+    /// H_0 \[J\].
     pub initial_hamiltonian: f64,
-    /// H at the end [J].
+    /// H at the end \[J\].
     pub final_hamiltonian: f64,
-    /// Accumulated dissipated energy A_D [J].
+    /// Accumulated dissipated energy A_D \[J\].
     pub dissipated: f64,
-    /// Accumulated input work W [J].
+    /// Accumulated input work W \[J\].
     pub input_work: f64,
     /// Peak, RMS and saturation of each actuator.
     pub actuators: Vec<ActuatorStats>,
     /// max over steps and servos of |y(q_n) − s(t_n)|; `None` without servos.
     pub max_servo_error: Option<f64>,
-    /// Final value of every augmented joint angle [rad].
+    /// Final value of every augmented joint angle \[rad\].
     pub final_angles: Vec<(String, f64)>,
 }
 

@@ -303,7 +303,7 @@ pub struct SpatialBodySpec {
     pub inertia: Option<[f64; 3]>,
     /// The `[[spatial_bodies]]` key `position` (see `trajectories/README.md`).
     pub position: [f64; 3],
-    /// Rotation vector [rad] taking the world axes to the directors.
+    /// Rotation vector \[rad\] taking the world axes to the directors.
     pub rotation: Option<[f64; 3]>,
     /// The `[[spatial_bodies]]` key `velocity` (see `trajectories/README.md`).
     pub velocity: Option<[f64; 3]>,
@@ -343,7 +343,7 @@ pub struct SpatialJointSpec {
     pub parent_reference: Option<[f64; 3]>,
     /// Revolute: vector perpendicular to the axis on the child to which Θ is measured.
     pub child_reference: Option<[f64; 3]>,
-    /// Revolute: the initial Θ [rad], to pick its branch (it must match the poses).
+    /// Revolute: the initial Θ \[rad\], to pick its branch (it must match the poses).
     pub angle: Option<f64>,
     /// Revolute: friction on Θ, as for planar joints.
     pub friction: Option<FrictionSpec>,

@@ -12,9 +12,9 @@ use crate::model::System;
 /// Time grid of a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TimeGrid {
-    /// t_0 [s].
+    /// t_0 \[s\].
     pub start: f64,
-    /// Δt [s].
+    /// Δt \[s\].
     pub dt: f64,
     /// Number of steps.
     pub steps: usize,
@@ -36,11 +36,11 @@ impl TimeGrid {
 /// Energies at one time t_n, and the bookkeeping of the step that ended there.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct EnergyRecord {
-    /// t_n [s].
+    /// t_n \[s\].
     pub t: f64,
-    /// T = ½ v·M v [J].
+    /// T = ½ v·M v \[J\].
     pub kinetic: f64,
-    /// V [J].
+    /// V \[J\].
     pub potential: f64,
     /// Accumulated dissipated energy A_D (eqs. 11, 13).
     pub dissipated: f64,
@@ -100,7 +100,7 @@ impl Trajectory {
             .fold(0.0, f64::max)
     }
 
-    /// max |H_n − H_0| over the run [J].
+    /// max |H_n − H_0| over the run \[J\].
     pub fn max_hamiltonian_drift(&self) -> f64 {
         let h0 = self.energy.first().map_or(0.0, |e| e.hamiltonian());
         self.energy
@@ -109,7 +109,7 @@ impl Trajectory {
             .fold(0.0, f64::max)
     }
 
-    /// max |R_n| over the steps [J].
+    /// max |R_n| over the steps \[J\].
     pub fn max_abs_residual(&self) -> f64 {
         self.energy
             .iter()

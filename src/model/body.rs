@@ -17,7 +17,7 @@ pub struct PlanarBody {
     pub name: String,
     /// Index of φ_x, the first of the body's six coordinates.
     pub offset: usize,
-    /// M [kg].
+    /// M \[kg\].
     pub mass: f64,
     /// Euler tensor values E1, E2 [kg m²].
     pub euler: [f64; 2],
@@ -26,9 +26,9 @@ pub struct PlanarBody {
 /// Position, orientation and velocities of a planar body, from which its coordinates follow.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanarPose {
-    /// Centre of mass [m].
+    /// Centre of mass \[m\].
     pub position: Vector2<f64>,
-    /// Angle of d1 from e1, counter-clockwise [rad]; d2 is d1 turned by +90°.
+    /// Angle of d1 from e1, counter-clockwise \[rad\]; d2 is d1 turned by +90°.
     pub angle: f64,
     /// Velocity of the centre of mass [m/s].
     pub velocity: Vector2<f64>,
@@ -106,7 +106,7 @@ impl PlanarBody {
         Vector2::new(q[self.offset], q[self.offset + 1])
     }
 
-    /// Angle of d1 from e1 [rad], in (−π, π].
+    /// Angle of d1 from e1 \[rad\], in (−π, π].
     pub fn angle(&self, q: &[f64]) -> f64 {
         q[self.offset + 3].atan2(q[self.offset + 2])
     }

@@ -18,7 +18,7 @@ pub struct SpatialBody {
     pub name: String,
     /// Index of φ_x, the first of the body's twelve coordinates.
     pub offset: usize,
-    /// M [kg].
+    /// M \[kg\].
     pub mass: f64,
     /// Euler tensor values E1, E2, E3 [kg m²].
     pub euler: [f64; 3],
@@ -46,7 +46,7 @@ pub enum Orthonormality {
 /// Position, orientation and velocities of a spatial body.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpatialPose {
-    /// Centre of mass [m].
+    /// Centre of mass \[m\].
     pub position: Vector3<f64>,
     /// The directors d_i are the columns of this rotation.
     pub rotation: Rotation3<f64>,

@@ -12,9 +12,9 @@ pub enum TimeFunction {
     Constant(f64),
     /// One value per time step n, applied over [t_n, t_{n+1}] (piecewise constant).
     PerStep {
-        /// t_0 of the grid [s].
+        /// t_0 of the grid \[s\].
         t0: f64,
-        /// Δt of the grid [s].
+        /// Δt of the grid \[s\].
         dt: f64,
         /// The value of step n at index n; the last one holds after the end.
         values: Vec<f64>,

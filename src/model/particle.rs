@@ -11,7 +11,7 @@ pub struct Particle {
     pub offset: usize,
     /// Number of coordinates (1, 2 or 3).
     pub dim: usize,
-    /// m [kg].
+    /// m \[kg\].
     pub mass: f64,
 }
 

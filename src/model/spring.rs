@@ -61,7 +61,7 @@ pub struct PointSpring {
     pub square: Quadratic,
     /// Stiffness k [N/m].
     pub k: f64,
-    /// Rest length L0 [m].
+    /// Rest length L0 \[m\].
     pub rest: f64,
 }
 
