@@ -12,11 +12,11 @@ use servodyn::commands::{self, Failure};
     name = "servodyn",
     version,
     about = "Energy-consistent multibody dynamics with joint friction, and servo-constraint inverse dynamics",
-    long_about = "servodyn integrates planar multibody systems in the rotationless (director) \
-formulation with the BEM scheme of Uhlar & Betsch: mid-point rule, discrete gradients and \
-discrete constraint Jacobians, so that the energy balance H_{n+1} - H_n + ΔD - ΔW = 0 holds at \
-every step to round-off. Joint angles are augmented coordinates on which viscous joint friction \
-and torques act.\n\n\
+    long_about = "servodyn integrates planar and spatial multibody systems in the rotationless \
+(director) formulation with the BEM scheme of Uhlar & Betsch: mid-point rule, discrete gradients \
+and discrete constraint Jacobians, so that the energy balance H_{n+1} - H_n + ΔD - ΔW = 0 holds \
+at every step to round-off. Joint angles (and prismatic slides) are augmented coordinates on \
+which joint friction (viscous, regularised Coulomb, Stribeck) and torques act.\n\n\
 Servo constraints prescribe the path of a point of the mechanism; servodyn then computes the \
 actuator torques that make it follow the path (inverse dynamics, also for underactuated \
 mechanisms), with or without joint friction.\n\n\
@@ -27,6 +27,8 @@ servodyn compare trajectories/three_bar.toml --damping 0,3000 --out out/three_ba
 servodyn run trajectories/three_bar.toml --out out/three_bar_d3000\n  \
 servodyn replay trajectories/three_bar.toml --torques out/three_bar_d3000/torques.csv --out out/replay\n  \
 servodyn run trajectories/pendulum.toml --out out/free --set joints.hinge.friction.d=0\n  \
+servodyn run trajectories/heavy_top.toml --out out/top\n  \
+servodyn check trajectories/three_bar.toml\n  \
 servodyn figures\n\n\
 Exit codes: 0 success, 2 usage error, 3 invalid scenario, override or torque file (the message \
 names the file and the key or line), 4 the run failed (Newton did not converge: the message gives \
