@@ -50,9 +50,10 @@ struct Cli {
 enum Command {
     /// Simulate a scenario; with servo constraints, compute the actuator torques.
     #[command(long_about = "Simulate a scenario and write, in DIR:\n\
-- states.csv: t, every augmented joint angle [rad], every body's centre of mass [m], every \
-particle coordinate [m], and for every servo its target (NAME.target_x, NAME.target_y) and its \
-error NAME.error = |y - s| [m];\n\
+- states.csv: t, every augmented joint angle [rad] or prismatic slide [m], every body's centre \
+of mass [m] (spatial bodies also their axis d3: NAME.d3x, .d3y, .d3z), every particle \
+coordinate [m], and for every servo its target (NAME.target_x, NAME.target_y, in space also \
+NAME.target_z) and its error NAME.error = |y - s| [m];\n\
 - energy.csv: t, kinetic, potential, hamiltonian, dissipated (accumulated), input_work \
 (accumulated), residual (of the step ending at t) [J];\n\
 - torques.csv (servo scenarios): t = the step mid-point t_{n+1/2}, one column per actuator \
