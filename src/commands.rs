@@ -282,16 +282,30 @@ pub fn model_lines(s: &Scenario) -> Vec<String> {
     if let Some(d) = &s.spec.description {
         out.push(format!("           {d}"));
     }
+    // Only the kinds the model has, each counted in the singular or the plural.
+    let count =
+        |n: usize, one: &str, many: &str| format!("{n} {}", if n == 1 { one } else { many });
+    let parts: Vec<String> = [
+        (m.bodies.len(), "planar body", "planar bodies"),
+        (m.spatial.len(), "spatial body", "spatial bodies"),
+        (m.particles.len(), "particle", "particles"),
+        (
+            m.angles.len(),
+            "augmented coordinate",
+            "augmented coordinates",
+        ),
+        (m.system.actuators.len(), "actuator", "actuators"),
+        (m.system.servo_count(), "servo equation", "servo equations"),
+    ]
+    .into_iter()
+    .filter(|&(n, ..)| n > 0)
+    .map(|(n, one, many)| count(n, one, many))
+    .collect();
     out.push(format!(
-        "model      {} planar bodies, {} spatial bodies, {} particles, {} augmented angles, {} actuators, {} servo equations; {} coordinates, {} constraints",
-        m.bodies.len(),
-        m.spatial.len(),
-        m.particles.len(),
-        m.angles.len(),
-        m.system.actuators.len(),
-        m.system.servo_count(),
-        m.system.dim(),
-        m.system.constraint_count()
+        "model      {}; {}, {}",
+        parts.join(", "),
+        count(m.system.dim(), "coordinate", "coordinates"),
+        count(m.system.constraint_count(), "constraint", "constraints")
     ));
     for (name, before, after) in &m.start_moves {
         out.push(format!(
