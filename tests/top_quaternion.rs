@@ -29,10 +29,7 @@ fn pure(v: Vector3<f64>) -> Quat {
 
 /// The top's axis R(p) e3.
 fn axis(p: &Quat) -> Vector3<f64> {
-    let conj = Quat::new(p[0], -p[1], -p[2], -p[3]);
-    product(&product(p, &pure(Vector3::z())), &conj)
-        .fixed_rows::<3>(1)
-        .into()
+    rotate(p, &Vector3::z())
 }
 
 /// p ∘ e3: the rotation about the body axis acts on p along this (a skew map of p).
@@ -133,7 +130,7 @@ struct QuaternionTop {
 
 impl QuaternionTop {
     fn height(p: &Quat) -> f64 {
-        rotate(p, &Vector3::z()).z
+        axis(p).z
     }
 
     fn hamiltonian(&self, p: &Quat, pi: &Quat) -> f64 {
