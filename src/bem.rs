@@ -189,8 +189,8 @@ enum Packed {
     No,
     /// Quadratic rows, the first at this bank index.
     Rows(usize),
-    /// a sin Θ − b cos Θ with a and b at these bank indices.
-    Product { theta: usize, a: usize, b: usize },
+    /// a sin Θ − b cos Θ with a at this bank index and b after it.
+    Product { theta: usize, a: usize },
 }
 
 impl<'s> BemStepper<'s> {
@@ -215,12 +215,9 @@ impl<'s> BemStepper<'s> {
             let packed = if let Some(f) = c.quadratic_functions() {
                 Packed::Rows(bank.push(f))
             } else if let Some(p) = c.product_form() {
-                let first = bank.push(&[p.a.clone(), p.b.clone()]);
-                Packed::Product {
-                    theta: p.theta,
-                    a: first,
-                    b: first + 1,
-                }
+                let a = bank.push(std::slice::from_ref(p.a));
+                bank.push(std::slice::from_ref(p.b));
+                Packed::Product { theta: p.theta, a }
             } else {
                 Packed::No
             };
@@ -306,7 +303,7 @@ impl<'s> BemStepper<'s> {
                     &mut rc[rows],
                     rq,
                 ),
-                Packed::Product { theta, a, b } => {
+                Packed::Product { theta, a } => {
                     let bank = &self.bank;
                     rc[segment.row] = product_step_residual(
                         theta,
@@ -315,7 +312,7 @@ impl<'s> BemStepper<'s> {
                         lambda[segment.row],
                         rq,
                         |w, out| bank.values_and_add_mid_gradient(a, q0, q1, w, out),
-                        |w, out| bank.values_and_add_mid_gradient(b, q0, q1, w, out),
+                        |w, out| bank.values_and_add_mid_gradient(a + 1, q0, q1, w, out),
                     );
                 }
                 Packed::No => c.add_step_residual(q0, q1, &lambda[rows.clone()], rq, &mut rc[rows]),

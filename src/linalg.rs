@@ -321,16 +321,21 @@ pub struct SparseNewton {
     pattern: Option<SparsePattern>,
     /// The numeric factors and row interchanges, kept so that their storage is reused.
     lu: faer::sparse::linalg::lu::simplicial::SimplicialLu<Ix, f64>,
-    /// The row interchanges: arrays while a factorisation writes them, a validated
-    /// permutation for the solves (validating both arrays at every solve cost 3% of the
-    /// N = 1000 chain).
+    /// The row interchanges: arrays while a factorisation writes them (and after one that
+    /// failed), a validated permutation for the solves of a valid factorisation (validating
+    /// both arrays at every solve cost 3% of the N = 1000 chain).
     rows: RowPerm,
-    factored: bool,
 }
 
 enum RowPerm {
     Arrays(Vec<Ix>, Vec<Ix>),
     Checked(faer::perm::Perm<Ix>),
+}
+
+impl Default for RowPerm {
+    fn default() -> Self {
+        RowPerm::Arrays(Vec::new(), Vec::new())
+    }
 }
 
 impl RowPerm {
@@ -366,7 +371,6 @@ impl SparseNewton {
             pattern: None,
             lu: faer::sparse::linalg::lu::simplicial::SimplicialLu::new(),
             rows: RowPerm::Arrays(vec![0; n], vec![0; n]),
-            factored: false,
         }
     }
 
@@ -450,27 +454,25 @@ impl NewtonMatrix for SparseNewton {
         if !same {
             self.pattern = self.build_pattern();
         }
-        self.factored = false;
-        let Some(p) = &mut self.pattern else {
-            return false;
-        };
-        p.values.fill(0.0);
-        for (&slot, &v) in p.slots.iter().zip(&self.entries.vals) {
-            p.values[slot] += v;
-        }
-        let a = faer::sparse::SparseColMatRef::new(p.structure.as_ref(), &p.values);
-        let rows = std::mem::replace(&mut self.rows, RowPerm::Arrays(Vec::new(), Vec::new()));
-        let (mut forward, mut inverse) = rows.into_arrays();
-        self.factored = faer::sparse::linalg::lu::simplicial::factorize_simplicial_numeric_lu(
-            &mut forward,
-            &mut inverse,
-            &mut self.lu,
-            a,
-            p.col_perm.as_ref(),
-            faer::dyn_stack::MemStack::new(&mut p.work),
-        )
-        .is_ok();
-        self.rows = if self.factored {
+        // The old factorisation is gone from here on: its interchanges become work arrays.
+        let (mut forward, mut inverse) = std::mem::take(&mut self.rows).into_arrays();
+        let factored = self.pattern.as_mut().is_some_and(|p| {
+            p.values.fill(0.0);
+            for (&slot, &v) in p.slots.iter().zip(&self.entries.vals) {
+                p.values[slot] += v;
+            }
+            let a = faer::sparse::SparseColMatRef::new(p.structure.as_ref(), &p.values);
+            faer::sparse::linalg::lu::simplicial::factorize_simplicial_numeric_lu(
+                &mut forward,
+                &mut inverse,
+                &mut self.lu,
+                a,
+                p.col_perm.as_ref(),
+                faer::dyn_stack::MemStack::new(&mut p.work),
+            )
+            .is_ok()
+        });
+        self.rows = if factored {
             RowPerm::Checked(faer::perm::Perm::new_checked(
                 forward.into_boxed_slice(),
                 inverse.into_boxed_slice(),
@@ -479,11 +481,11 @@ impl NewtonMatrix for SparseNewton {
         } else {
             RowPerm::Arrays(forward, inverse)
         };
-        self.factored
+        factored
     }
 
     fn solve(&mut self, b: &[f64]) -> Option<Vec<f64>> {
-        let (true, RowPerm::Checked(rows)) = (self.factored, &self.rows) else {
+        let RowPerm::Checked(rows) = &self.rows else {
             return None;
         };
         let p = self.pattern.as_mut()?;

@@ -218,13 +218,18 @@ impl Quadratic {
     }
 }
 
+/// Terms (k, g_k) of Σ g_k q_k.
+type LinearTerms = [(usize, f64)];
+/// Terms (i, j, h_ij) of Σ h_ij q_i q_j.
+type BilinearTerms = [(usize, usize, f64)];
+
 /// `c + Σ g_k q_k + Σ h_ij q_i q_j` at q and, in the same pass over the terms, `w ∇f(p)` added
 /// into `out`, for a function given by its term lists (of a [`Quadratic`] or a
 /// [`QuadraticBank`]).
 fn value_and_add_gradient<Q: Coords + ?Sized, P: Coords + ?Sized>(
     constant: f64,
-    linear: &[(usize, f64)],
-    bilinear: &[(usize, usize, f64)],
+    linear: &LinearTerms,
+    bilinear: &BilinearTerms,
     q: &Q,
     p: &P,
     w: f64,
@@ -247,8 +252,8 @@ fn value_and_add_gradient<Q: Coords + ?Sized, P: Coords + ?Sized>(
 /// function (of a [`Quadratic`] or a [`QuadraticBank`]).
 fn values_and_add_mid_gradient(
     constant: f64,
-    linear: &[(usize, f64)],
-    bilinear: &[(usize, usize, f64)],
+    linear: &LinearTerms,
+    bilinear: &BilinearTerms,
     q0: &[f64],
     q1: &[f64],
     w: f64,
@@ -298,6 +303,16 @@ impl QuadraticBank {
         first
     }
 
+    /// The constant and the term lists of function `f`.
+    fn terms(&self, f: usize) -> (f64, &LinearTerms, &BilinearTerms) {
+        let ((l0, b0), (l1, b1)) = (self.starts[f], self.starts[f + 1]);
+        (
+            self.constant[f],
+            &self.linear[l0..l1],
+            &self.bilinear[b0..b1],
+        )
+    }
+
     /// Function `f` at q_n and q_{n+1}, and `w ∇f(q_{n+1/2})` added into `out`, as
     /// [`Quadratic::values_and_add_mid_gradient`] gives it.
     pub fn values_and_add_mid_gradient(
@@ -308,16 +323,8 @@ impl QuadraticBank {
         w: f64,
         out: &mut [f64],
     ) -> (f64, f64) {
-        let ((l0, b0), (l1, b1)) = (self.starts[f], self.starts[f + 1]);
-        values_and_add_mid_gradient(
-            self.constant[f],
-            &self.linear[l0..l1],
-            &self.bilinear[b0..b1],
-            q0,
-            q1,
-            w,
-            out,
-        )
+        let (constant, linear, bilinear) = self.terms(f);
+        values_and_add_mid_gradient(constant, linear, bilinear, q0, q1, w, out)
     }
 
     /// For functions `first..first + values.len()`: f(q1) into `values` and
@@ -334,16 +341,8 @@ impl QuadraticBank {
     ) {
         let mid = Mid(q0, q1);
         for (f, (value, &w)) in (first..).zip(values.iter_mut().zip(lambda)) {
-            let ((l0, b0), (l1, b1)) = (self.starts[f], self.starts[f + 1]);
-            *value = value_and_add_gradient(
-                self.constant[f],
-                &self.linear[l0..l1],
-                &self.bilinear[b0..b1],
-                q1,
-                &mid,
-                w,
-                out,
-            );
+            let (constant, linear, bilinear) = self.terms(f);
+            *value = value_and_add_gradient(constant, linear, bilinear, q1, &mid, w, out);
         }
     }
 }

@@ -21,6 +21,14 @@ fn affine(rng: &mut Rng, n: usize) -> Quadratic {
     f
 }
 
+/// Every entry of `a` equals that of `b` bit for bit.
+fn assert_same_bits(a: &[f64], b: &[f64], what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}");
+    for (k, (x, y)) in a.iter().zip(b).enumerate() {
+        assert_eq!(x.to_bits(), y.to_bits(), "{what}: entry {k}");
+    }
+}
+
 #[test]
 fn fused_values_and_mid_gradient_equal_the_separate_evaluations_bit_for_bit() {
     let mut rng = Rng::new(41);
@@ -36,13 +44,7 @@ fn fused_values_and_mid_gradient_equal_the_separate_evaluations_bit_for_bit() {
         let (f0, f1) = f.values_and_add_mid_gradient(&q0, &q1, w, &mut fused);
         assert_eq!(f0.to_bits(), f.value(q0.as_slice()).to_bits());
         assert_eq!(f1.to_bits(), f.value(q1.as_slice()).to_bits());
-        for k in 0..n {
-            assert_eq!(
-                fused[k].to_bits(),
-                separate[k].to_bits(),
-                "gradient entry {k}"
-            );
-        }
+        assert_same_bits(&fused, &separate, "gradient");
     }
 }
 
@@ -99,13 +101,7 @@ fn the_packed_bank_evaluates_every_function_as_it_does_alone() {
             let v = f.value_and_add_gradient(q1.as_slice(), &Mid(&q0, &q1), lambda[k], &mut alone);
             assert_eq!(values[k].to_bits(), v.to_bits(), "group {g} function {k}");
         }
-        for k in 0..n {
-            assert_eq!(
-                packed[k].to_bits(),
-                alone[k].to_bits(),
-                "group {g} entry {k}"
-            );
-        }
+        assert_same_bits(&packed, &alone, &format!("group {g}"));
     }
 }
 
@@ -142,8 +138,6 @@ fn an_angle_evaluated_from_the_bank_is_the_angle_evaluated_alone() {
             |w, out| bank.values_and_add_mid_gradient(first + 1, &q0, &q1, w, out),
         );
         assert_eq!(value[0].to_bits(), from_bank.to_bits());
-        for k in 0..n {
-            assert_eq!(packed[k].to_bits(), alone[k].to_bits(), "entry {k}");
-        }
+        assert_same_bits(&packed, &alone, "forces");
     }
 }
