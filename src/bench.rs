@@ -9,10 +9,10 @@
 use std::path::Path;
 use std::time::Instant;
 
-use crate::commands::Failure;
-use crate::linalg::SolverKind;
+use crate::math::linalg::SolverKind;
 use crate::scenario;
-use crate::simulate::simulate;
+use crate::scheme::simulate::simulate;
+use crate::study::Failure;
 
 /// The scenario text of an N-link chain.
 pub fn chain_scenario(links: usize, steps: usize, dt: f64) -> String {
@@ -62,7 +62,7 @@ fn solver_name(kind: SolverKind, unknowns: usize) -> &'static str {
     match kind {
         SolverKind::Dense => "dense",
         SolverKind::Sparse => "sparse",
-        SolverKind::Auto if unknowns > crate::linalg::DENSE_LIMIT => "sparse",
+        SolverKind::Auto if unknowns > crate::math::linalg::DENSE_LIMIT => "sparse",
         SolverKind::Auto => "dense",
     }
 }

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use servodyn::commands::{self, Failure};
+use servodyn::study::{self, Failure};
 
 #[derive(Parser)]
 #[command(
@@ -211,7 +211,7 @@ fn bench(
     one: Option<usize>,
     one_servo: bool,
 ) -> Result<(), Failure> {
-    use servodyn::linalg::SolverKind;
+    use servodyn::math::linalg::SolverKind;
     let kind = match solver.as_str() {
         "auto" => SolverKind::Auto,
         "dense" => SolverKind::Dense,
@@ -271,7 +271,7 @@ fn bench(
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let opts = commands::OutputOptions {
+    let opts = study::OutputOptions {
         force: cli.force,
         quiet: cli.quiet,
     };
@@ -284,7 +284,7 @@ fn main() -> ExitCode {
             out,
             set,
             torque_limit,
-        } => commands::run(&scenario, &out, &set, &torque_limit, opts),
+        } => study::run(&scenario, &out, &set, &torque_limit, opts),
         Command::Compare {
             scenario,
             damping,
@@ -293,10 +293,10 @@ fn main() -> ExitCode {
             set,
             torque_limit,
             jobs,
-        } => commands::compare(
+        } => study::compare(
             &scenario,
             &out,
-            &commands::CompareOptions {
+            &study::CompareOptions {
                 set,
                 damping,
                 sweeps: sweep,
@@ -310,8 +310,8 @@ fn main() -> ExitCode {
             torques,
             out,
             set,
-        } => commands::replay(&scenario, &torques, &out, &set, opts),
-        Command::Check { scenario, set } => commands::check(&scenario, &set),
+        } => study::replay(&scenario, &torques, &out, &set, opts),
+        Command::Check { scenario, set } => study::check(&scenario, &set),
         Command::Bench {
             sizes,
             servo,
@@ -319,7 +319,7 @@ fn main() -> ExitCode {
             one,
             one_servo,
         } => bench(sizes, servo, solver, one, one_servo),
-        Command::Figures { scenarios, out } => commands::figures(&scenarios, &out).map(|written| {
+        Command::Figures { scenarios, out } => study::figures(&scenarios, &out).map(|written| {
             for p in written {
                 println!("wrote {}", p.display());
             }

@@ -7,26 +7,26 @@ use std::path::Path;
 use nalgebra::{Rotation2, Rotation3, Vector2, Vector3};
 use serde::Deserialize;
 
-use crate::bem::NewtonSettings;
-use crate::linalg::SolverKind;
-use crate::mechanism::{JointAngle, Mechanism};
-use crate::model::angle::AugmentedAngle;
-use crate::model::body::{PlanarBody, PlanarPose};
-use crate::model::body3::{Orthonormality, SpatialBody, SpatialPose, euler_from_inertia};
-use crate::model::damper::ViscousDamper;
-use crate::model::friction::{FrictionLaw, JointFriction};
-use crate::model::gravity::gravity;
-use crate::model::input::{PrescribedForce, TimeFunction};
-use crate::model::joint3::{prismatic, revolute_axis, spherical};
-use crate::model::particle::Particle;
-use crate::model::revolute::revolute;
+use crate::math::linalg::SolverKind;
+use crate::math::quadratic::Quadratic;
+use crate::model::bodies::particle::Particle;
+use crate::model::bodies::planar::{PlanarBody, PlanarPose};
+use crate::model::bodies::spatial::{Orthonormality, SpatialBody, SpatialPose, euler_from_inertia};
+use crate::model::forces::damper::ViscousDamper;
+use crate::model::forces::friction::{FrictionLaw, JointFriction};
+use crate::model::forces::gravity::gravity;
+use crate::model::forces::input::{PrescribedForce, TimeFunction};
+use crate::model::forces::spring::{PointSpring, QuadraticPotential};
+use crate::model::joints::angle::AugmentedAngle;
+use crate::model::joints::revolute::revolute;
+use crate::model::joints::spatial::{prismatic, revolute_axis, spherical};
+use crate::model::mechanism::{JointAngle, Mechanism};
+use crate::model::servo::path::{Path as ServoPath, Waypoint};
 use crate::model::servo::{Actuator, PointServo};
-use crate::model::spring::{PointSpring, QuadraticPotential};
 use crate::model::{Constraint, System};
-use crate::path::{Path as ServoPath, Waypoint};
-use crate::quadratic::Quadratic;
-use crate::simulate::TimeGrid;
-use crate::start::{Hold, consistent_start};
+use crate::scheme::bem::NewtonSettings;
+use crate::scheme::simulate::TimeGrid;
+use crate::scheme::start::{Hold, consistent_start};
 
 /// The name that stands for the fixed ground in joints, springs and dampers.
 pub const GROUND: &str = "ground";
@@ -1589,7 +1589,7 @@ pub fn build(
                     };
                     q0[theta] = value;
                     // Θ̇ from the velocity form of the angle constraint: G_q v + G_Θ Θ̇ = 0.
-                    let mut g = crate::linalg::DenseMatrix::zeros(1, q0.len());
+                    let mut g = crate::math::linalg::DenseMatrix::zeros(1, q0.len());
                     constraint.jacobian(&q0, &mut g);
                     let gv: f64 = (0..q0.len())
                         .filter(|&k| k != theta)
@@ -2028,7 +2028,7 @@ pub fn build(
     let scale_q = q0.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
     let scale_v = v0.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
     let n = sys.dim();
-    let mut g = crate::linalg::DenseMatrix::zeros(sys.constraint_count(), n);
+    let mut g = crate::math::linalg::DenseMatrix::zeros(sys.constraint_count(), n);
     sys.add_jacobian(&q0, 0, 0, &mut g);
     let phi = sys.constraint_values(&q0);
     let gv = g.mul_vec(&v0);

@@ -5,10 +5,10 @@
 mod common;
 
 use common::*;
-use servodyn::bem::BemStepper;
-use servodyn::linalg::DenseMatrix;
+use servodyn::math::linalg::DenseMatrix;
 use servodyn::model::Dissipative;
-use servodyn::model::friction::{FrictionLaw, JointFriction};
+use servodyn::model::forces::friction::{FrictionLaw, JointFriction};
+use servodyn::scheme::bem::BemStepper;
 
 fn random_law(rng: &mut Rng, kind: usize) -> FrictionLaw {
     let coulomb = rng.uniform(0.0, 50.0);

@@ -14,8 +14,8 @@ use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::time::{Duration, Instant};
 
 use common::*;
-use servodyn::commands::read_torques;
 use servodyn::scenario;
+use servodyn::study::read_torques;
 
 const EXTREMES: [&str; 14] = [
     "0",

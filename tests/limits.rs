@@ -7,11 +7,11 @@
 mod common;
 
 use common::*;
-use servodyn::boxqp::{Bound, BoxQp};
-use servodyn::commands::{read_torques, replay_scenario, run_scenario};
-use servodyn::linalg::DenseMatrix;
-use servodyn::output::torques_table;
-use servodyn::report::{Summary, servo_errors};
+use servodyn::analysis::summary::{Summary, servo_errors};
+use servodyn::math::boxqp::{Bound, BoxQp};
+use servodyn::math::linalg::DenseMatrix;
+use servodyn::output::tables::torques_table;
+use servodyn::study::{read_torques, replay_scenario, run_scenario};
 
 /// Gaussian elimination, written here independently of the library's solvers.
 fn gauss(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {

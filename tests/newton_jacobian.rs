@@ -5,8 +5,8 @@
 mod common;
 
 use common::*;
-use servodyn::bem::BemStepper;
-use servodyn::linalg::DenseMatrix;
+use servodyn::math::linalg::DenseMatrix;
+use servodyn::scheme::bem::BemStepper;
 
 fn check_matrix(analytic: &DenseMatrix, fd: &DenseMatrix, what: &str) {
     let scale = fd.data.iter().fold(1.0_f64, |m, x| m.max(x.abs()));

@@ -4,7 +4,7 @@
 mod common;
 
 use common::Rng;
-use servodyn::quadratic::{Mid, Quadratic};
+use servodyn::math::quadratic::{Mid, Quadratic};
 
 /// An affine function with some zero coefficients, as body-fixed vectors along one director
 /// give them.
@@ -74,7 +74,7 @@ fn zero_coefficients_leave_no_terms_and_change_no_value() {
 
 #[test]
 fn the_packed_bank_evaluates_every_function_as_it_does_alone() {
-    use servodyn::quadratic::QuadraticBank;
+    use servodyn::math::quadratic::QuadraticBank;
     let mut rng = Rng::new(47);
     let n = 8;
     let groups: Vec<Vec<Quadratic>> = (0..5)
@@ -109,9 +109,9 @@ fn the_packed_bank_evaluates_every_function_as_it_does_alone() {
 /// is bit for bit the angle's own `add_step_residual`.
 #[test]
 fn an_angle_evaluated_from_the_bank_is_the_angle_evaluated_alone() {
+    use servodyn::math::quadratic::QuadraticBank;
     use servodyn::model::Constraint;
-    use servodyn::model::angle::{AugmentedAngle, product_step_residual};
-    use servodyn::quadratic::QuadraticBank;
+    use servodyn::model::joints::angle::{AugmentedAngle, product_step_residual};
     let mut rng = Rng::new(48);
     let n = 9;
     for _ in 0..100 {

@@ -6,8 +6,8 @@ mod common;
 
 use common::*;
 use servodyn::bench::chain_scenario;
-use servodyn::linalg::SolverKind;
-use servodyn::simulate::{Trajectory, simulate};
+use servodyn::math::linalg::SolverKind;
+use servodyn::scheme::simulate::{Trajectory, simulate};
 
 /// The full run of a shipped scenario with the given factorisation; with `kick`, every
 /// initial velocity is changed by one unit in the last place.

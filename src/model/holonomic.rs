@@ -4,9 +4,9 @@
 //! this kind. For them the mid-point Jacobian is the exact discrete Jacobian (Sec. 3.2):
 //! G(q_n, q_{n+1}) = G(q_{n+1/2}).
 
-use super::Constraint;
-use crate::linalg::Sink;
-use crate::quadratic::{Mid, Quadratic};
+use crate::math::linalg::Sink;
+use crate::math::quadratic::{Mid, Quadratic};
+use crate::model::Constraint;
 
 /// A vector of quadratic constraint functions Φ_k(q) = 0.
 #[derive(Debug, Clone)]

@@ -1,7 +1,7 @@
 //! The mechanism model: coordinates, mass matrix and the elements acting on them.
 //!
 //! Every element implements one of four small interfaces, and the BEM step
-//! ([`crate::bem`]) sees only the assembled [`System`]:
+//! ([`crate::scheme::bem`]) sees only the assembled [`System`]:
 //! - [`Constraint`]: holonomic constraints Φ(q) = 0 with Jacobian G(q) and discrete Jacobian
 //!   G(q_n, q_{n+1}) satisfying G(q_n, q_{n+1})(q_{n+1} - q_n) = Φ(q_{n+1}) - Φ(q_n);
 //! - [`Potential`]: potential energy V(q) with a discrete gradient satisfying
@@ -10,23 +10,16 @@
 //!   dissipation;
 //! - [`Input`]: prescribed generalised forces (joint torques) whose work is bookkept.
 
-pub mod angle;
-pub mod body;
-pub mod body3;
-pub mod damper;
-pub mod friction;
-pub mod gravity;
+pub mod bodies;
+pub mod forces;
 pub mod holonomic;
-pub mod input;
-pub mod joint3;
-pub mod particle;
-pub mod revolute;
+pub mod joints;
+pub mod mechanism;
 pub mod servo;
-pub mod spring;
 
-use crate::linalg::{Offset, Sink};
-use crate::quadratic::Quadratic;
-pub use angle::ProductForm;
+use crate::math::linalg::{Offset, Sink};
+use crate::math::quadratic::Quadratic;
+pub use joints::angle::ProductForm;
 
 /// Holonomic constraints Φ(q) ∈ ℝ^len.
 pub trait Constraint: Send + Sync {
@@ -69,13 +62,13 @@ pub trait Constraint: Send + Sync {
     }
     /// The functions, when every row is a quadratic function of q with the mid-point
     /// Jacobian as its discrete Jacobian: the step residual then evaluates all such rows of
-    /// the system from one packed copy of their terms ([`crate::quadratic::QuadraticBank`]).
+    /// the system from one packed copy of their terms ([`crate::math::quadratic::QuadraticBank`]).
     fn quadratic_functions(&self) -> Option<&[Quadratic]> {
         None
     }
     /// The parts of a constraint Φ = a(q) sin Θ − b(q) cos Θ with a, b quadratic (an
     /// augmented angle, eq. 33) whose step residual is
-    /// [`angle::product_step_residual`]: the stepper then evaluates it with a and b from the
+    /// [`joints::angle::product_step_residual`]: the stepper then evaluates it with a and b from the
     /// packed bank instead of calling `add_step_residual`.
     fn product_form(&self) -> Option<ProductForm<'_>> {
         None

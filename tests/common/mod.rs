@@ -1,11 +1,11 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use servodyn::bem::{BemStepper, StepStart};
-use servodyn::linalg::DenseMatrix;
+use servodyn::math::linalg::DenseMatrix;
 use servodyn::model::Constraint;
 use servodyn::scenario::{self, Scenario};
-use servodyn::simulate::{Trajectory, simulate};
+use servodyn::scheme::bem::{BemStepper, StepStart};
+use servodyn::scheme::simulate::{Trajectory, simulate};
 
 /// SplitMix64: a small deterministic generator, so that every failure can be reproduced.
 pub struct Rng(u64);

@@ -2,9 +2,9 @@
 //! coordinates belong to which body, particle and joint angle) and its initial state.
 
 use crate::model::System;
-use crate::model::body::PlanarBody;
-use crate::model::body3::SpatialBody;
-use crate::model::particle::Particle;
+use crate::model::bodies::particle::Particle;
+use crate::model::bodies::planar::PlanarBody;
+use crate::model::bodies::spatial::SpatialBody;
 
 /// The oblique view of spatial mechanisms in pictures: seen from azimuth 45°, elevation 30°
 /// (screen x to the right, screen y up, z vertical).

@@ -5,8 +5,8 @@
 //! −d u̇_{n+1/2} with the mid-point rate u̇_{n+1/2} = (u_{n+1} − u_n)/Δt, so the energy
 //! dissipated over the step is ΔD = d Σ_j (Δu_j)²/Δt ≥ 0 exactly.
 
-use super::Dissipative;
-use crate::linalg::Sink;
+use crate::math::linalg::Sink;
+use crate::model::Dissipative;
 
 /// Linear viscous damper with coefficient `d` on the components u_j = Σ c_jk q_k.
 #[derive(Debug, Clone)]

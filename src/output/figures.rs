@@ -3,10 +3,10 @@
 
 use std::path::Path;
 
-use crate::mechanism::Mechanism;
-use crate::plot::{Panel, Series, Strobe, panels, strobe};
-use crate::report::servo_errors;
-use crate::simulate::Trajectory;
+use crate::analysis::summary::servo_errors;
+use crate::model::mechanism::Mechanism;
+use crate::output::plot::{Panel, Series, Strobe, panels, strobe};
+use crate::scheme::simulate::Trajectory;
 
 /// A labelled run, one curve in a comparison.
 pub struct Labelled<'a> {
@@ -58,15 +58,16 @@ pub fn torque_comparison(path: &Path, title: &str, runs: &[Labelled]) -> Result<
 /// Energy components of one run: T, V, H, A_D, W and the balance H + A_D − W.
 pub fn energy_panel(run: &Labelled) -> Panel {
     let e = &run.trajectory.energy;
-    let curve = |label: &str,
-                 color: usize,
-                 dashed: bool,
-                 f: &dyn Fn(&crate::simulate::EnergyRecord) -> f64| Series {
-        label: label.into(),
-        points: e.iter().map(|r| (r.t, f(r))).collect(),
-        color,
-        dashed,
-    };
+    let curve =
+        |label: &str,
+         color: usize,
+         dashed: bool,
+         f: &dyn Fn(&crate::scheme::simulate::EnergyRecord) -> f64| Series {
+            label: label.into(),
+            points: e.iter().map(|r| (r.t, f(r))).collect(),
+            color,
+            dashed,
+        };
     let mut series = vec![
         curve("kinetic T", 5, false, &|r| r.kinetic),
         curve("potential V", 4, false, &|r| r.potential),
@@ -152,7 +153,7 @@ pub fn strobe_figure(
     let (mut target, mut followed) = (Vec::new(), Vec::new());
     let to_screen = |x: &[f64]| match x.len() {
         2 => Some((x[0], x[1])),
-        3 => Some(crate::mechanism::view(&nalgebra::Vector3::new(
+        3 => Some(crate::model::mechanism::view(&nalgebra::Vector3::new(
             x[0], x[1], x[2],
         ))),
         _ => None,

@@ -6,7 +6,7 @@
 //! discrete gradient is the gradient at the mid-point, and it satisfies the directionality
 //! identity `∇f(q_{n+1/2})·(q_{n+1} - q_n) = f(q_{n+1}) - f(q_n)` exactly (paper Sec. 3.2).
 
-use crate::linalg::Sink;
+use crate::math::linalg::Sink;
 
 /// Read access to coordinate values: a state vector, or the mid-point of two evaluated on
 /// the fly (so that no n-vector is built per element and step).

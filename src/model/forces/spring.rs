@@ -1,8 +1,8 @@
 //! Springs: quadratic potentials and springs with a rest length between two points.
 
-use super::Potential;
-use crate::linalg::Sink;
-use crate::quadratic::{Mid, Quadratic};
+use crate::math::linalg::Sink;
+use crate::math::quadratic::{Mid, Quadratic};
+use crate::model::Potential;
 
 /// A potential that is at most quadratic in q (gravity, springs between coordinates,
 /// zero-length springs). Its discrete gradient is ∇V(q_{n+1/2}) (Sec. 3.2).

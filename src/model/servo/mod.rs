@@ -7,9 +7,11 @@
 //! joint angles, eq. 44), whose magnitudes μ are extra unknowns of the step. There must be as
 //! many actuators as servo equations.
 
-use crate::linalg::Sink;
-use crate::path::{Path, PathSample};
-use crate::quadratic::Quadratic;
+use crate::math::linalg::Sink;
+pub mod path;
+
+use crate::math::quadratic::Quadratic;
+use path::{Path, PathSample};
 
 /// A rheonomic constraint Φ_C(q, t) = y(q) − s(t).
 pub trait Servo: Send + Sync {

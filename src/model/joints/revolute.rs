@@ -3,8 +3,8 @@
 //! With the points body-fixed (x = φ + X_I d_I) or fixed in the ground, the two constraints are
 //! linear in q, so the Jacobian is constant and is its own discrete Jacobian.
 
-use super::holonomic::QuadraticConstraint;
-use crate::quadratic::Quadratic;
+use crate::math::quadratic::Quadratic;
+use crate::model::holonomic::QuadraticConstraint;
 
 /// Revolute joint between two points given as affine functions of q (a body point, a particle,
 /// or a constant ground point).

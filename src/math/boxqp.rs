@@ -11,7 +11,7 @@ use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
-use crate::linalg::{DenseMatrix, FaerDenseLu, LinearSolver};
+use crate::math::linalg::{DenseMatrix, FaerDenseLu, LinearSolver};
 
 /// min ½ xᵀP x + qᵀx, lo ≤ x ≤ hi (bounds may be infinite), P symmetric positive
 /// semi-definite, stored column-major.

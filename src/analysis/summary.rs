@@ -1,8 +1,8 @@
 //! Summary figures of a run: what the command prints and what `compare` tabulates.
 
-use crate::mechanism::Mechanism;
+use crate::model::mechanism::Mechanism;
 use crate::model::servo::Servo;
-use crate::simulate::Trajectory;
+use crate::scheme::simulate::Trajectory;
 
 /// Peak and RMS of one actuator's torque over the run.
 #[derive(Debug, Clone, PartialEq)]

@@ -13,9 +13,9 @@
 //! Δc = −sin Θ_m sinc(h) ΔΘ, where Θ_m is the mid-point angle and h = ΔΘ/2. Writing the
 //! difference quotients through sinc(h) = sin h / h avoids dividing tiny differences.
 
-use super::Constraint;
-use crate::linalg::Sink;
-use crate::quadratic::{Mid, Quadratic};
+use crate::math::linalg::Sink;
+use crate::math::quadratic::{Mid, Quadratic};
+use crate::model::Constraint;
 
 /// sin h / h, with its limit 1 at h = 0.
 pub fn sinc(h: f64) -> f64 {

@@ -1,6 +1,6 @@
 //! Point mass with 1, 2 or 3 Cartesian coordinates; mass matrix m I.
 
-use crate::quadratic::Quadratic;
+use crate::math::quadratic::Quadratic;
 
 /// A particle occupying coordinates `offset..offset + dim`.
 #[derive(Debug, Clone)]

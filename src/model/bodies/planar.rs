@@ -7,8 +7,8 @@
 
 use nalgebra::{Rotation2, Vector2};
 
-use super::holonomic::QuadraticConstraint;
-use crate::quadratic::Quadratic;
+use crate::math::quadratic::Quadratic;
+use crate::model::holonomic::QuadraticConstraint;
 
 /// A planar rigid body occupying coordinates `offset..offset + 6`.
 #[derive(Debug, Clone)]

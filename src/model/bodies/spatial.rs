@@ -8,8 +8,8 @@
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
-use super::holonomic::QuadraticConstraint;
-use crate::quadratic::Quadratic;
+use crate::math::quadratic::Quadratic;
+use crate::model::holonomic::QuadraticConstraint;
 
 /// A spatial rigid body occupying coordinates `offset..offset + 12`.
 #[derive(Debug, Clone)]

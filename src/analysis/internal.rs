@@ -12,9 +12,9 @@
 
 use nalgebra::DMatrix;
 
-use crate::bem::{BemStepper, NewtonSettings, StepStart};
-use crate::linalg::DenseMatrix;
+use crate::math::linalg::DenseMatrix;
 use crate::model::System;
+use crate::scheme::bem::{BemStepper, NewtonSettings, StepStart};
 
 /// The classification of the internal dynamics.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -203,7 +203,7 @@ pub fn internal_dynamics(
 /// `None` where the analysis fails (e.g. the last states of a failed run).
 pub fn along_run(
     system: &System,
-    traj: &crate::simulate::Trajectory,
+    traj: &crate::scheme::simulate::Trajectory,
     dt: f64,
     settings: NewtonSettings,
 ) -> Vec<Option<(f64, f64)>> {

@@ -6,8 +6,8 @@
 //! vanish up to the Newton tolerance and round-off, because the discrete gradient and the
 //! discrete Jacobian satisfy the directionality identity.
 
-use crate::bem::{BemStepper, NewtonSettings, StepError, StepStart};
 use crate::model::System;
+use crate::scheme::bem::{BemStepper, NewtonSettings, StepError, StepStart};
 
 /// Time grid of a run.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -2,8 +2,8 @@
 //! (body-fixed points and vectors of director bodies, or fixed in the ground). All of them are
 //! at most quadratic, so their mid-point Jacobians are exact discrete Jacobians.
 
-use super::holonomic::QuadraticConstraint;
-use crate::quadratic::Quadratic;
+use crate::math::quadratic::Quadratic;
+use crate::model::holonomic::QuadraticConstraint;
 
 fn difference(a: &[Quadratic], b: &[Quadratic]) -> Vec<Quadratic> {
     a.iter()

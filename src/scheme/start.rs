@@ -7,9 +7,9 @@
 //! then corrected by the smallest change that satisfies G v = 0, ∂Φ_C/∂q v = ṡ(t_0) and keeps
 //! the held rates.
 
-use crate::linalg::{DenseMatrix, FaerDenseLu, LinearSolver};
+use crate::math::linalg::{DenseMatrix, FaerDenseLu, LinearSolver};
+use crate::math::quadratic::Quadratic;
 use crate::model::System;
-use crate::quadratic::Quadratic;
 
 /// A quantity kept at its initial value by the start solve.
 #[derive(Debug, Clone)]

@@ -5,10 +5,10 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::mechanism::Mechanism;
+use crate::analysis::summary::servo_errors;
+use crate::model::mechanism::Mechanism;
 use crate::model::servo::Servo;
-use crate::report::servo_errors;
-use crate::simulate::Trajectory;
+use crate::scheme::simulate::Trajectory;
 
 /// Header of `energy.csv`.
 pub const ENERGY_HEADER: [&str; 7] = [

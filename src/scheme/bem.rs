@@ -19,19 +19,19 @@
 //! `tolerance · max(1, |q|∞)`. A chord iteration (an older factorisation) converges linearly
 //! and must go on to a tenth of the tolerance, or to 2ε, unless it stalls below the tolerance.
 //! From the third chord step of one matrix on, the steps are combined by Anderson
-//! acceleration ([`crate::anderson`]); an accelerated step that does not reduce the residual
+//! acceleration ([`crate::math::anderson`]); an accelerated step that does not reduce the residual
 //! is replaced by the plain chord step.
 //! Near round-off the residual stagnates; a step whose residual is below
 //! `stagnation_tolerance · max(1, |q|∞)` after a fresh factorisation and no longer decreases
 //! tenfold per iteration is accepted as converged.
 
-use crate::anderson::Anderson;
-use crate::linalg::{
+use crate::math::anderson::Anderson;
+use crate::math::linalg::{
     DenseMatrix, FaerDenseLu, LinearSolver, NewtonMatrix, Offset, Sink, SolverKind, newton_matrix,
 };
+use crate::math::quadratic::QuadraticBank;
 use crate::model::System;
-use crate::model::angle::product_step_residual;
-use crate::quadratic::QuadraticBank;
+use crate::model::joints::angle::product_step_residual;
 
 /// Newton settings of the BEM step.
 #[derive(Debug, Clone, Copy, PartialEq)]

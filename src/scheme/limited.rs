@@ -6,15 +6,15 @@
 //! iterate. With the dynamics block F of the Newton matrix, the dynamics rows give
 //! δy = a + S δμ (a = −F⁻¹ r_D, S = −F⁻¹ A_μ) for y = [q, λ̄], and the servo rows become
 //! e + H δμ (e = r_S + C a, H = C S). The torques then solve the box QP
-//! min ½ |W(e + H δμ)|², lo − μ ≤ δμ ≤ hi − μ ([`crate::boxqp`]). Where no bound is active its
+//! min ½ |W(e + H δμ)|², lo − μ ≤ δμ ≤ hi − μ ([`crate::math::boxqp`]). Where no bound is active its
 //! solution is the Newton step, so an unsaturated step is the ordinary one.
 
 // Index loops mirror the block-matrix formulas above.
 #![allow(clippy::needless_range_loop)]
 
-use crate::bem::{BemStepper, StepError, StepSolution, StepStart};
-use crate::boxqp::{Bound, BoxQp};
-use crate::linalg::DenseMatrix;
+use crate::math::boxqp::{Bound, BoxQp};
+use crate::math::linalg::DenseMatrix;
+use crate::scheme::bem::{BemStepper, StepError, StepSolution, StepStart};
 
 impl BemStepper<'_> {
     /// The torque-limited step (module documentation), from the guesses for q_{n+1}, λ̄, μ.

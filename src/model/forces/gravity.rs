@@ -1,7 +1,7 @@
 //! Uniform gravity: V = −Σ m g·x over every mass point (linear in q).
 
 use super::spring::QuadraticPotential;
-use crate::quadratic::Quadratic;
+use crate::math::quadratic::Quadratic;
 
 /// Gravity potential V = −Σ_i m_i g·x_i for mass points x_i (affine in q).
 pub fn gravity<'a>(

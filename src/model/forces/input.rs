@@ -3,7 +3,7 @@
 //! The force enters the momentum balance of the step like the load Q of eq. (19), evaluated at
 //! the mid-point time; its work over the step is ΔW = F·(q_{n+1} − q_n).
 
-use super::Input;
+use crate::model::Input;
 
 /// A prescribed time function.
 #[derive(Debug, Clone, PartialEq)]

@@ -6,18 +6,18 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use crate::figures::{
+use crate::analysis::summary::Summary;
+use crate::model::forces::input::{PrescribedForce, TimeFunction};
+use crate::model::mechanism::Mechanism;
+use crate::model::servo::Servo;
+use crate::output::figures::{
     Labelled, coordinate_figure, director_trace_figure, energy_comparison, integrals_figure,
     residual_figure, servo_error_figure, strobe_figure, torque_comparison,
 };
-use crate::mechanism::Mechanism;
-use crate::model::input::{PrescribedForce, TimeFunction};
-use crate::model::servo::Servo;
-use crate::output::{Table, energy_table, states_table, torques_table, write_files};
-use crate::plot::Series;
-use crate::report::Summary;
+use crate::output::plot::Series;
+use crate::output::tables::{Table, energy_table, states_table, torques_table, write_files};
 use crate::scenario::{self, Scenario};
-use crate::simulate::{Trajectory, simulate};
+use crate::scheme::simulate::{Trajectory, simulate};
 
 /// Why a command failed; each kind has its exit code.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -99,18 +99,20 @@ impl Completed {
     }
 
     /// The internal-dynamics growth rate and coupling at every state of a servo run (small
-    /// problems only, see [`crate::analysis::ALONG_RUN_LIMIT`]).
+    /// problems only, see [`crate::analysis::internal::ALONG_RUN_LIMIT`]).
     pub fn internal_dynamics(&self) -> Option<Vec<Option<(f64, f64)>>> {
         let sys = &self.scenario.mechanism.system;
         let unknowns = sys.dim() + sys.constraint_count() + sys.actuators.len();
-        (!sys.servos.is_empty() && unknowns <= crate::analysis::ALONG_RUN_LIMIT).then(|| {
-            crate::analysis::along_run(
-                sys,
-                &self.trajectory,
-                self.scenario.grid.dt,
-                self.scenario.newton,
-            )
-        })
+        (!sys.servos.is_empty() && unknowns <= crate::analysis::internal::ALONG_RUN_LIMIT).then(
+            || {
+                crate::analysis::internal::along_run(
+                    sys,
+                    &self.trajectory,
+                    self.scenario.grid.dt,
+                    self.scenario.newton,
+                )
+            },
+        )
     }
 
     /// `states.csv` (with the internal-dynamics columns `internal_growth` [1/s] and
@@ -363,7 +365,7 @@ pub fn run(
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     let started = std::time::Instant::now();
-    let result = crate::simulate::simulate_observed(
+    let result = crate::scheme::simulate::simulate_observed(
         &m.system,
         m.q0.clone(),
         m.v0.clone(),
@@ -920,7 +922,7 @@ fn draw_comparison(
 pub fn read_torques(
     file: &Path,
     mech: &Mechanism,
-    grid: &crate::simulate::TimeGrid,
+    grid: &crate::scheme::simulate::TimeGrid,
 ) -> Result<Vec<Vec<f64>>, Failure> {
     let name = file.display().to_string();
     let fail = |m: String| Failure::Input(format!("{name}: {m}"));
@@ -1331,7 +1333,8 @@ pub fn figures(scenarios: &Path, out: &Path) -> Result<Vec<PathBuf>, Failure> {
 fn servo_failure_hint(scn: &Scenario, partial: &Trajectory) -> String {
     let m = &scn.mechanism;
     let analyse = |q: &[f64], v: &[f64], t: f64| {
-        crate::analysis::internal_dynamics(&m.system, q, v, t, scn.grid.dt, scn.newton).ok()
+        crate::analysis::internal::internal_dynamics(&m.system, q, v, t, scn.grid.dt, scn.newton)
+            .ok()
     };
     let start = analyse(&m.q0, &m.v0, scn.grid.start);
     // The latest state (of the last few) from which the analysis's own step still converges.
@@ -1348,7 +1351,7 @@ fn servo_failure_hint(scn: &Scenario, partial: &Trajectory) -> String {
     );
     if let Some(id) = start
         .as_ref()
-        .filter(|id| id.verdict == crate::analysis::Verdict::Unstable)
+        .filter(|id| id.verdict == crate::analysis::internal::Verdict::Unstable)
     {
         return format!(
             "\nthe internal dynamics of this servo problem are unstable (growth rate {:+.3} 1/s at the start): what the servo constraints leave free diverges, e.g. a servo point beyond the passive link's centre of percussion; {check}",
@@ -1381,7 +1384,7 @@ fn servo_failure_hint(scn: &Scenario, partial: &Trajectory) -> String {
     }
     if let Some(id) = last
         .as_ref()
-        .filter(|id| id.verdict == crate::analysis::Verdict::Unstable)
+        .filter(|id| id.verdict == crate::analysis::internal::Verdict::Unstable)
     {
         return format!(
             "\nat t = {last_t:.4} s the internal dynamics have become unstable (growth rate {:+.3} 1/s): the mechanism is being pulled out of shape, e.g. the servo point is leaving the workspace; {check}",
@@ -1410,7 +1413,7 @@ pub fn check_lines(scn: &Scenario) -> Result<Vec<String>, Failure> {
         out.push("verdict    no servo constraints: a forward simulation, nothing to follow".into());
         return Ok(out);
     }
-    let id = crate::analysis::internal_dynamics(
+    let id = crate::analysis::internal::internal_dynamics(
         sys,
         &m.q0,
         &m.v0,
@@ -1481,9 +1484,9 @@ pub fn check_lines(scn: &Scenario) -> Result<Vec<String>, Failure> {
         }
     }
     let words = match id.verdict {
-        crate::analysis::Verdict::Stable => "stable: deviations of the free motion decay; the path can be followed".to_string(),
-        crate::analysis::Verdict::Marginal => "marginally stable: the free motion oscillates without decay (no damping); the path can be followed, deviations persist".to_string(),
-        crate::analysis::Verdict::Unstable => format!(
+        crate::analysis::internal::Verdict::Stable => "stable: deviations of the free motion decay; the path can be followed".to_string(),
+        crate::analysis::internal::Verdict::Marginal => "marginally stable: the free motion oscillates without decay (no damping); the path can be followed, deviations persist".to_string(),
+        crate::analysis::internal::Verdict::Unstable => format!(
             "unstable: the free motion grows by e^({:.3} t); following the path forward in time fails once deviations grow (try a servo point nearer the passive joint, more friction, or a shorter manoeuvre)",
             id.growth_rate
         ),

@@ -9,7 +9,7 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::{FontStyle, register_font};
 
-use crate::output::write_atomic;
+use crate::output::tables::write_atomic;
 
 /// Colours of successive curves (colour-blind friendly, distinct in print).
 pub const PALETTE: [RGBColor; 8] = [

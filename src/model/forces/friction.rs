@@ -9,8 +9,8 @@
 //! smoothing rate ε [rad/s]: |s_ε| < 1, s_ε(ω) → sign ω as ε → 0, and near ω = 0 the law is
 //! viscous with coefficient τ_C/ε.
 
-use super::Dissipative;
-use crate::linalg::Sink;
+use crate::math::linalg::Sink;
+use crate::model::Dissipative;
 
 /// One friction law τ(ω).
 #[derive(Debug, Clone, Copy, PartialEq)]

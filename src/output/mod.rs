@@ -1,0 +1,5 @@
+//! Results: CSV tables written atomically, and figures drawn with plotters.
+
+pub mod figures;
+pub mod plot;
+pub mod tables;

@@ -1,0 +1,8 @@
+//! The BEM scheme on an assembled [`crate::model::System`]: one step (residual, Newton matrix,
+//! convergence), the torque-limited step, the consistent start of servo problems and time
+//! stepping with its energy bookkeeping.
+
+pub mod bem;
+pub mod limited;
+pub mod simulate;
+pub mod start;
