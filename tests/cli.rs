@@ -595,8 +595,8 @@ fn figures_regenerates_every_png() {
     let dir = scratch("figures");
     let out = bin()
         .arg("figures")
-        .arg("--scenarios")
-        .arg(manifest_path("trajectories"))
+        .arg("--recipe")
+        .arg(manifest_path("figures/figures.toml"))
         .arg("--out")
         .arg(&dir)
         .output()

@@ -37,7 +37,12 @@ fn random_pair(
 fn every_constraint_satisfies_the_directionality_identity() {
     let s = from_text(KITCHEN_SINK);
     let sys = &s.mechanism.system;
-    let theta: Vec<usize> = s.mechanism.angles.iter().map(|a| a.coordinate).collect();
+    let theta: Vec<usize> = s
+        .mechanism
+        .coordinates
+        .iter()
+        .map(|a| a.coordinate)
+        .collect();
     let n = sys.dim();
     let mut rng = Rng::new(1);
     let mut checked = 0;
@@ -90,7 +95,12 @@ fn discrete_jacobians_reduce_to_the_jacobian() {
 fn augmented_angle_difference_quotient_is_stable_at_tiny_steps() {
     let s = from_text(KITCHEN_SINK);
     let sys = &s.mechanism.system;
-    let theta: Vec<usize> = s.mechanism.angles.iter().map(|a| a.coordinate).collect();
+    let theta: Vec<usize> = s
+        .mechanism
+        .coordinates
+        .iter()
+        .map(|a| a.coordinate)
+        .collect();
     let n = sys.dim();
     let mut rng = Rng::new(3);
     let angles: Vec<_> = sys

@@ -163,7 +163,7 @@ friction = {{ law = "coulomb", coulomb = 0.5, smoothing = {eps} }}
     for eps in [1e-1, 1e-2, 1e-3, 1e-4] {
         let s = wheel(eps);
         let traj = run(&s);
-        let k = s.mechanism.angles[0].coordinate;
+        let k = s.mechanism.coordinates[0].coordinate;
         // Slipping: θ(t) = ω0 t − ½ (τ_C/J) t² until the stop; then stuck.
         let exact = |t: f64| {
             let t = t.min(stop_time);

@@ -48,7 +48,7 @@ fn newton_matrix_matches_finite_differences_of_the_residual() {
         let (q0, v0, mut x) = random_step_point(&mut rng, (n, m), 0.5);
         // Small and large joint-angle steps.
         if sample % 2 == 0 {
-            for a in &s.mechanism.angles {
+            for a in &s.mechanism.coordinates {
                 x[a.coordinate] = q0[a.coordinate] + 1e-9;
             }
         }

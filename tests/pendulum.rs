@@ -28,7 +28,7 @@ fn frictionless_pendulum_conserves_energy_over_ten_thousand_steps() {
     assert!(drift <= 1e-10 * e, "max |H − H0| = {drift}, E = {e}");
     check_constraints(&traj, 1e-10);
     // It does swing: the joint angle changes sign.
-    let k = s.mechanism.angles[0].coordinate;
+    let k = s.mechanism.coordinates[0].coordinate;
     assert!(traj.q.iter().any(|q| q[k] < -0.9) && traj.q.iter().any(|q| q[k] > 0.9));
 }
 
@@ -111,7 +111,7 @@ fn chaotic_double_pendulum_conserves_energy() {
     assert!(traj.max_abs_residual() <= 1e-12 * e);
     check_constraints(&traj, 1e-10);
     // Chaotic: the lower link goes over the top (relative angle passes ±π) at some point.
-    let k = s.mechanism.angle("elbow").unwrap().coordinate;
+    let k = s.mechanism.coordinate("elbow").unwrap().coordinate;
     let range = traj
         .q
         .iter()

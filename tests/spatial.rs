@@ -322,7 +322,7 @@ parent_axis = [{}, 0.0, {}]
         -beta.sin()
     ));
     let traj = run(&s);
-    let k = s.mechanism.angle("rail").unwrap().coordinate;
+    let k = s.mechanism.coordinate("rail").unwrap().coordinate;
     for (q, e) in traj.q.iter().zip(&traj.energy) {
         let exact = 0.5 * 9.81 * beta.sin() * e.t * e.t;
         assert!(

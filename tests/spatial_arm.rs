@@ -207,7 +207,7 @@ fn the_arm_keeps_its_path_and_its_energy_balance() {
         assert!(summary.max_residual <= 1e-12 * summary.energy_scale);
         assert!(summary.max_constraint <= 1e-10);
         // The column turns: the motion is spatial.
-        let yaw = s.mechanism.angle("yaw").unwrap().coordinate;
+        let yaw = s.mechanism.coordinate("yaw").unwrap().coordinate;
         assert!(traj.q.last().unwrap()[yaw].abs() > 0.3);
     }
 }

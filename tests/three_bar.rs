@@ -15,7 +15,9 @@ mod common;
 use common::*;
 use servodyn::analysis::summary::Summary;
 use servodyn::output::tables::torques_table;
-use servodyn::study::{Completed, damping_overrides, read_torques, replay_scenario};
+use servodyn::study::Completed;
+use servodyn::study::replay::{read_torques, replay_scenario};
+use servodyn::study::settings::{Setting, damping_values};
 
 const LENGTHS: [f64; 3] = [7.57, 6.5, 8.5];
 const MASSES: [f64; 3] = [30.0, 25.0, 20.0];
@@ -184,11 +186,20 @@ fn reference_torques(d: f64, g: f64, h: f64) -> Vec<[f64; 2]> {
 
 fn three_bar(d: f64, g: f64, dt: f64) -> Completed {
     let base = shipped("three_bar.toml", &[]);
-    let mut set: Vec<String> = damping_overrides(&base.mechanism, d);
-    set.push(format!("gravity=[0.0, {}]", -g));
-    set.push(format!("time.dt={dt}"));
-    let refs: Vec<&str> = set.iter().map(String::as_str).collect();
-    let scenario = shipped("three_bar.toml", &refs);
+    let mut values = damping_values(&base.mechanism, d);
+    values.push((
+        "gravity".into(),
+        toml::Value::Array(vec![0.0.into(), (-g).into()]),
+    ));
+    values.push(("time.dt".into(), dt.into()));
+    let setting = Setting {
+        label: format!("d = {d}"),
+        dir: String::new(),
+        values,
+        origin: Vec::new(),
+        unlimited: false,
+    };
+    let scenario = setting.build(&base).unwrap_or_else(|e| panic!("{e}"));
     let trajectory = run(&scenario);
     Completed {
         scenario,
@@ -235,9 +246,9 @@ fn the_consistent_start_matches_the_independent_model() {
     let c = three_bar(3000.0, 9.81, 0.02);
     let m = &c.scenario.mechanism;
     let q = &m.q0;
-    let a1 = q[m.angle("joint1").unwrap().coordinate];
-    let a2 = a1 + q[m.angle("joint2").unwrap().coordinate];
-    let a3 = a2 + q[m.angle("joint3").unwrap().coordinate];
+    let a1 = q[m.coordinate("joint1").unwrap().coordinate];
+    let a2 = a1 + q[m.coordinate("joint2").unwrap().coordinate];
+    let a3 = a2 + q[m.coordinate("joint3").unwrap().coordinate];
     let r = reference_start();
     for (x, y) in [a1, a2, a3].iter().zip(&r) {
         assert!(

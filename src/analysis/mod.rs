@@ -2,4 +2,5 @@
 //! summary figures of a run.
 
 pub mod internal;
+pub mod percussion;
 pub mod summary;

@@ -1,6 +1,6 @@
 //! Summary figures of a run: what the command prints and what `compare` tabulates.
 
-use crate::model::mechanism::Mechanism;
+use crate::model::mechanism::{CoordinateKind, JointCoordinate, Mechanism};
 use crate::model::servo::Servo;
 use crate::scheme::simulate::Trajectory;
 
@@ -17,6 +17,8 @@ pub struct ActuatorStats {
     pub limit: Option<[f64; 2]>,
     /// Time spent at a limit \[s\].
     pub saturated_time: f64,
+    /// The unit of its load: `N m` on an angle, `N` on a slide or a particle coordinate.
+    pub unit: &'static str,
 }
 
 /// The summary of a run.
@@ -54,8 +56,8 @@ pub struct Summary {
     pub actuators: Vec<ActuatorStats>,
     /// max over steps and servos of |y(q_n) − s(t_n)|; `None` without servos.
     pub max_servo_error: Option<f64>,
-    /// Final value of every augmented joint angle \[rad\].
-    pub final_angles: Vec<(String, f64)>,
+    /// Final value of every joint coordinate (angle \[rad\] or slide \[m\]).
+    pub final_coordinates: Vec<(JointCoordinate, f64)>,
 }
 
 /// Euclidean servo error |y(q_n) − s(t_n)| of every servo at every state.
@@ -104,6 +106,11 @@ impl Summary {
                     rms: ms.sqrt(),
                     limit: a.limit,
                     saturated_time: saturated_steps as f64 * dt,
+                    unit: mech
+                        .coordinates
+                        .iter()
+                        .find(|c| c.coordinate == a.coordinate)
+                        .map_or("N", |c| c.kind.load_unit()),
                 }
             })
             .collect();
@@ -135,10 +142,10 @@ impl Summary {
             input_work: last.input_work,
             actuators,
             max_servo_error,
-            final_angles: mech
-                .angles
+            final_coordinates: mech
+                .coordinates
                 .iter()
-                .map(|a| (a.joint.clone(), q_last[a.coordinate]))
+                .map(|a| (a.clone(), q_last[a.coordinate]))
                 .collect(),
         }
     }
@@ -166,13 +173,14 @@ impl Summary {
             out.push(format!("servo      max |y − s| = {e:.3e} m"));
         }
         for a in &self.actuators {
+            let (name, u) = (&a.name, a.unit);
             let mut line = format!(
-                "torque     {:<10} peak {:>12.4} N m   RMS {:>12.4} N m",
-                a.name, a.peak, a.rms
+                "torque     {name:<10} peak {:>12.4} {u}   RMS {:>12.4} {u}",
+                a.peak, a.rms
             );
             if let Some([lo, hi]) = a.limit {
                 line.push_str(&format!(
-                    "   limits [{lo}, {hi}] N m, saturated for {:.4} s",
+                    "   limits [{lo}, {hi}] {u}, saturated for {:.4} s",
                     a.saturated_time
                 ));
             }
@@ -182,13 +190,26 @@ impl Summary {
             "final      H = {:.9e} J, A_D = {:.9e} J, W = {:.9e} J (H_0 = {:.9e} J)",
             self.final_hamiltonian, self.dissipated, self.input_work, self.initial_hamiltonian
         ));
-        if !self.final_angles.is_empty() {
-            let angles: Vec<String> = self
-                .final_angles
+        if !self.final_coordinates.is_empty() {
+            let values: Vec<String> = self
+                .final_coordinates
                 .iter()
-                .map(|(n, v)| format!("{n} = {v:.6} rad ({:.3}°)", v.to_degrees()))
+                .map(|(c, v)| match c.kind {
+                    CoordinateKind::Angle => {
+                        format!("{} = {v:.6} rad ({:.3}°)", c.joint, v.to_degrees())
+                    }
+                    CoordinateKind::Slide => format!("{} = {v:.6} m", c.joint),
+                })
                 .collect();
-            out.push(format!("angles     {}", angles.join(", ")));
+            let kinds = |k: CoordinateKind| self.final_coordinates.iter().all(|(c, _)| c.kind == k);
+            let label = if kinds(CoordinateKind::Angle) {
+                "angles"
+            } else if kinds(CoordinateKind::Slide) {
+                "slides"
+            } else {
+                "joints"
+            };
+            out.push(format!("{label:<10} {}", values.join(", ")));
         }
         out
     }

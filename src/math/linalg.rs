@@ -169,6 +169,18 @@ pub enum SolverKind {
     Sparse,
 }
 
+impl SolverKind {
+    /// The kind named `auto`, `dense` or `sparse`.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "auto" => Some(Self::Auto),
+            "dense" => Some(Self::Dense),
+            "sparse" => Some(Self::Sparse),
+            _ => None,
+        }
+    }
+}
+
 /// Up to this many unknowns `auto` uses the dense LU with full Newton steps; above, the sparse
 /// LU whose factorisation is reused as a chord matrix across iterations and steps. From
 /// `servodyn bench`: the sparse path wins from about 60 unknowns on (chain N = 10, 130

@@ -1,5 +1,6 @@
 //! A built mechanism: the assembled [`System`] plus what is needed to report on it (which
-//! coordinates belong to which body, particle and joint angle) and its initial state.
+//! coordinates belong to which body, particle and joint, how the joints and servos attach)
+//! and its initial state.
 
 use crate::model::System;
 use crate::model::bodies::particle::Particle;
@@ -15,13 +16,119 @@ pub fn view(p: &nalgebra::Vector3<f64>) -> (f64, f64) {
     (right, -el.sin() * depth + el.cos() * p.z)
 }
 
-/// An augmented joint angle Θ and the joint it belongs to.
-#[derive(Debug, Clone)]
-pub struct JointAngle {
+/// What a joint's relative coordinate measures, and so its units.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CoordinateKind {
+    /// An augmented angle Θ \[rad\] (eq. 33): torques in N m, viscous friction in N m s/rad.
+    Angle,
+    /// A slide s \[m\] along a prismatic joint's axis: forces in N, viscous friction in N s/m.
+    Slide,
+}
+
+impl CoordinateKind {
+    /// The coordinate's unit: `rad` or `m`.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Self::Angle => "rad",
+            Self::Slide => "m",
+        }
+    }
+
+    /// The unit in tables: degrees for angles, metres for slides.
+    pub fn table_unit(self) -> &'static str {
+        match self {
+            Self::Angle => "deg",
+            Self::Slide => "m",
+        }
+    }
+
+    /// A value in its table unit (degrees or metres).
+    pub fn in_table_unit(self, x: f64) -> f64 {
+        match self {
+            Self::Angle => x.to_degrees(),
+            Self::Slide => x,
+        }
+    }
+
+    /// The load acting on it: `torque` or `force`.
+    pub fn load(self) -> &'static str {
+        match self {
+            Self::Angle => "torque",
+            Self::Slide => "force",
+        }
+    }
+
+    /// The unit of the load: `N m` or `N`.
+    pub fn load_unit(self) -> &'static str {
+        match self {
+            Self::Angle => "N m",
+            Self::Slide => "N",
+        }
+    }
+
+    /// The unit of a viscous friction coefficient on it.
+    pub fn damping_unit(self) -> &'static str {
+        match self {
+            Self::Angle => "N m s/rad",
+            Self::Slide => "N s/m",
+        }
+    }
+}
+
+/// A joint's relative coordinate (augmented angle or slide) and the joint it belongs to.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointCoordinate {
     /// The joint's name.
     pub joint: String,
-    /// Index of Θ in q.
+    /// Index of the coordinate in q.
     pub coordinate: usize,
+    /// Angle or slide.
+    pub kind: CoordinateKind,
+}
+
+/// A body of the mechanism by kind and index, or the ground (`None` where a body may be the
+/// ground).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BodyRef {
+    /// `bodies[i]`, a planar director body.
+    Planar(usize),
+    /// `spatial[i]`, a spatial director body.
+    Spatial(usize),
+}
+
+/// How a joint attaches: its bodies (`None` for the ground) and body-fixed points.
+#[derive(Debug, Clone)]
+pub struct JointRecord {
+    /// The joint's name.
+    pub name: String,
+    /// The parent body, `None` for the ground.
+    pub parent: Option<BodyRef>,
+    /// The child body.
+    pub child: BodyRef,
+    /// The joint's point on the parent (body-fixed, or in the world on the ground).
+    pub parent_point: Vec<f64>,
+    /// The joint's point on the child (body-fixed).
+    pub child_point: Vec<f64>,
+}
+
+/// Where a servo's output sits: a body point, or else a particle or a joint coordinate.
+#[derive(Debug, Clone)]
+pub struct ServoRecord {
+    /// The servo's name.
+    pub name: String,
+    /// The body carrying the servo point, with the point (body-fixed), if on a body.
+    pub body: Option<(BodyRef, Vec<f64>)>,
+}
+
+/// A joint coordinate before and after the consistent-start solve of a servo problem.
+#[derive(Debug, Clone)]
+pub struct StartMove {
+    /// The coordinate.
+    pub coordinate: JointCoordinate,
+    /// Its value as given.
+    pub before: f64,
+    /// Its value on the path.
+    pub after: f64,
 }
 
 /// The model of a run.
@@ -35,23 +142,27 @@ pub struct Mechanism {
     pub particles: Vec<Particle>,
     /// Spatial director bodies.
     pub spatial: Vec<SpatialBody>,
-    /// Augmented joint angles.
-    pub angles: Vec<JointAngle>,
+    /// The joints' relative coordinates (augmented angles and slides), in q order.
+    pub coordinates: Vec<JointCoordinate>,
+    /// Every joint, planar and spatial, in the order of the scenario.
+    pub joints: Vec<JointRecord>,
+    /// Every servo constraint's attachment, in the order of `system.servos`.
+    pub servo_records: Vec<ServoRecord>,
     /// Initial coordinates (after the consistent start of servo problems).
     pub q0: Vec<f64>,
     /// Initial velocities.
     pub v0: Vec<f64>,
-    /// Joint angles before and after the consistent-start solve of a servo problem.
-    pub start_moves: Vec<(String, f64, f64)>,
+    /// Joint coordinates before and after the consistent-start solve of a servo problem.
+    pub start_moves: Vec<StartMove>,
     /// Each body's drawing: polylines of body-fixed points [X1, X2], in body order.
     pub outlines: Vec<Vec<Vec<[f64; 2]>>>,
 }
 
 impl Mechanism {
-    /// Column names of `states.csv` after `t`: every augmented angle, every body's centre of
+    /// Column names of `states.csv` after `t`: every joint coordinate, every body's centre of
     /// mass, every particle coordinate.
     pub fn state_columns(&self) -> Vec<String> {
-        let mut cols: Vec<String> = self.angles.iter().map(|a| a.joint.clone()).collect();
+        let mut cols: Vec<String> = self.coordinates.iter().map(|a| a.joint.clone()).collect();
         for b in &self.bodies {
             cols.push(format!("{}.x", b.name));
             cols.push(format!("{}.y", b.name));
@@ -69,7 +180,7 @@ impl Mechanism {
 
     /// The values of [`Mechanism::state_columns`] at q.
     pub fn state_values(&self, q: &[f64]) -> Vec<f64> {
-        let mut row: Vec<f64> = self.angles.iter().map(|a| q[a.coordinate]).collect();
+        let mut row: Vec<f64> = self.coordinates.iter().map(|a| q[a.coordinate]).collect();
         for b in &self.bodies {
             row.push(q[b.offset]);
             row.push(q[b.offset + 1]);
@@ -129,9 +240,17 @@ impl Mechanism {
         self.bodies.iter().find(|b| b.name == name)
     }
 
-    /// The augmented angle of the joint of this name.
-    pub fn angle(&self, joint: &str) -> Option<&JointAngle> {
-        self.angles.iter().find(|a| a.joint == joint)
+    /// The relative coordinate (angle or slide) of the joint of this name.
+    pub fn coordinate(&self, joint: &str) -> Option<&JointCoordinate> {
+        self.coordinates.iter().find(|a| a.joint == joint)
+    }
+
+    /// Whether an actuator drives this coordinate.
+    pub fn is_actuated(&self, coordinate: usize) -> bool {
+        self.system
+            .actuators
+            .iter()
+            .any(|a| a.coordinate == coordinate)
     }
 
     /// Total linear momentum Σ M φ̇ + Σ m ẋ (planar parts).

@@ -48,8 +48,8 @@ pub fn states_table(mech: &Mechanism, servos: &[Box<dyn Servo>], traj: &Trajecto
     let mut header = vec!["t".to_string()];
     header.extend(mech.state_columns());
     for s in servos {
-        for axis in ["x", "y", "z"].iter().take(s.rows()) {
-            header.push(format!("{}.target_{axis}", s.name()));
+        for column in s.target_columns() {
+            header.push(format!("{}.{column}", s.name()));
         }
         header.push(format!("{}.error", s.name()));
     }

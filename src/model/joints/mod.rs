@@ -2,5 +2,6 @@
 //! carries a joint's relative rotation as a coordinate (eq. 33).
 
 pub mod angle;
+pub mod prismatic;
 pub mod revolute;
 pub mod spatial;

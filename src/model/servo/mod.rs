@@ -30,6 +30,10 @@ pub trait Servo: Send + Sync {
     fn weight(&self) -> f64 {
         1.0
     }
+    /// The names of the target's components in tables (`target_x`, `target_y`, …).
+    fn target_columns(&self) -> Vec<String> {
+        point_columns(self.rows())
+    }
     /// Φ_C(q, t).
     fn value(&self, q: &[f64], t: f64, out: &mut [f64]) {
         let s = self.target(t).value;
@@ -39,7 +43,17 @@ pub trait Servo: Send + Sync {
     }
 }
 
-/// A body point (or particle) following a path: y(q) = x_P(q), linear in q (eq. 42).
+/// The target columns of a point's components: `target_x`, `target_y`, `target_z`.
+pub fn point_columns(rows: usize) -> Vec<String> {
+    ["target_x", "target_y", "target_z"]
+        .iter()
+        .take(rows)
+        .map(|s| s.to_string())
+        .collect()
+}
+
+/// A body point, a particle or a joint coordinate following a path: y(q) = x_P(q), affine in
+/// q (eq. 42).
 #[derive(Debug, Clone)]
 pub struct PointServo {
     /// Name used in messages and output.
@@ -50,6 +64,9 @@ pub struct PointServo {
     pub path: Path,
     /// Weight of its equations in the torque-limited step.
     pub weight: f64,
+    /// A single coordinate (a joint's angle or slide) rather than a point: its target is
+    /// one column, `target`.
+    pub scalar: bool,
 }
 
 impl Servo for PointServo {
@@ -71,6 +88,14 @@ impl Servo for PointServo {
 
     fn weight(&self) -> f64 {
         self.weight
+    }
+
+    fn target_columns(&self) -> Vec<String> {
+        if self.scalar {
+            vec!["target".into()]
+        } else {
+            point_columns(self.rows())
+        }
     }
 
     fn jacobian(&self, q: &[f64], sink: &mut dyn Sink) {

@@ -5,7 +5,12 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use servodyn::study::{self, Failure};
+mod bench;
+mod compare;
+mod figures;
+mod out;
+mod replay;
+mod run;
 
 #[derive(Parser)]
 #[command(
@@ -193,85 +198,30 @@ given with --servo (default trajectories/three_bar.toml)."
         #[arg(long, hide = true)]
         one_servo: bool,
     },
-    /// Regenerate every PNG in figures/ from the shipped scenarios.
+    /// Regenerate every PNG in figures/ from the shipped scenarios, as figures/figures.toml
+    /// lists them.
+    #[command(
+        long_about = "Draw the figures a recipe file lists (default figures/figures.toml, \
+the figures of this repository). Each [[figure]] entry names its file, its kind (torques, \
+energy, residual, coordinate, strobe, servo_error, director_trace, integrals), its title and \
+its runs: a scenario (relative to the recipe file) with a label and optionally --set keys \
+(`set`), a damping value (`damping`), torque limits dropped (`unlimited = true`), a failure \
+allowed (`allow_failure = true`, the run up to it is drawn), the scenario's own [compare] \
+settings (`compare = true`) and a colour index (`color`). Each distinct run is computed once."
+    )]
     Figures {
-        /// Directory of the shipped scenarios.
-        #[arg(long, default_value = "trajectories", value_name = "DIR")]
-        scenarios: PathBuf,
+        /// The recipe: which figures to draw from which runs.
+        #[arg(long, default_value = "figures/figures.toml", value_name = "FILE")]
+        recipe: PathBuf,
         /// Where the PNGs go.
         #[arg(long, default_value = "figures", value_name = "DIR")]
         out: PathBuf,
     },
 }
 
-fn bench(
-    sizes: Vec<usize>,
-    servo: PathBuf,
-    solver: String,
-    one: Option<usize>,
-    one_servo: bool,
-) -> Result<(), Failure> {
-    use servodyn::math::linalg::SolverKind;
-    let kind = match solver.as_str() {
-        "auto" => SolverKind::Auto,
-        "dense" => SolverKind::Dense,
-        "sparse" => SolverKind::Sparse,
-        other => {
-            return Err(Failure::Input(format!(
-                "--solver: unknown solver `{other}` (known: auto, dense, sparse)"
-            )));
-        }
-    };
-    if one.is_some() || one_servo {
-        let line = servodyn::bench::one_case(one, one_servo.then_some(servo.as_path()), kind)?;
-        println!("{line}");
-        return Ok(());
-    }
-    let exe = std::env::current_exe()
-        .map_err(|e| Failure::Run(format!("cannot find the servodyn executable: {e}")))?;
-    println!(
-        "{:<40} {:>9} {:>6} {:>10} {:>12} {:>12} {:>7} {:>9}",
-        "case", "unknowns", "steps", "µs/step", "Newton/step", "factor/step", "solver", "peak MiB"
-    );
-    let mut cases: Vec<Vec<String>> = sizes
-        .iter()
-        .map(|n| vec!["--one".to_string(), n.to_string()])
-        .collect();
-    cases.push(vec![
-        "--one-servo".to_string(),
-        "--servo".to_string(),
-        servo.display().to_string(),
-    ]);
-    for args in cases {
-        let out = std::process::Command::new(&exe)
-            .arg("bench")
-            .args(&args)
-            .arg("--solver")
-            .arg(&solver)
-            .output()
-            .map_err(|e| Failure::Run(format!("cannot run a bench case: {e}")))?;
-        if !out.status.success() {
-            return Err(Failure::Run(format!(
-                "bench case {}: {}",
-                args.join(" "),
-                String::from_utf8_lossy(&out.stderr).trim()
-            )));
-        }
-        let line = String::from_utf8_lossy(&out.stdout);
-        let f: Vec<&str> = line.trim().split('\t').collect();
-        if f.len() == 8 {
-            println!(
-                "{:<40} {:>9} {:>6} {:>10} {:>12} {:>12} {:>7} {:>9}",
-                f[0], f[1], f[2], f[3], f[4], f[5], f[6], f[7]
-            );
-        }
-    }
-    Ok(())
-}
-
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let opts = study::OutputOptions {
+    let opts = out::OutputOptions {
         force: cli.force,
         quiet: cli.quiet,
     };
@@ -284,7 +234,7 @@ fn main() -> ExitCode {
             out,
             set,
             torque_limit,
-        } => study::run(&scenario, &out, &set, &torque_limit, opts),
+        } => run::run(&scenario, &out, &set, &torque_limit, opts),
         Command::Compare {
             scenario,
             damping,
@@ -293,10 +243,10 @@ fn main() -> ExitCode {
             set,
             torque_limit,
             jobs,
-        } => study::compare(
+        } => compare::compare(
             &scenario,
             &out,
-            &study::CompareOptions {
+            &compare::CompareOptions {
                 set,
                 damping,
                 sweeps: sweep,
@@ -310,16 +260,16 @@ fn main() -> ExitCode {
             torques,
             out,
             set,
-        } => study::replay(&scenario, &torques, &out, &set, opts),
-        Command::Check { scenario, set } => study::check(&scenario, &set),
+        } => replay::replay(&scenario, &torques, &out, &set, opts),
+        Command::Check { scenario, set } => replay::check(&scenario, &set),
         Command::Bench {
             sizes,
             servo,
             solver,
             one,
             one_servo,
-        } => bench(sizes, servo, solver, one, one_servo),
-        Command::Figures { scenarios, out } => study::figures(&scenarios, &out).map(|written| {
+        } => bench::bench(sizes, servo, solver, one, one_servo),
+        Command::Figures { recipe, out } => figures::figures(&recipe, &out).map(|written| {
             for p in written {
                 println!("wrote {}", p.display());
             }

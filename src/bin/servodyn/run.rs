@@ -1,0 +1,62 @@
+//! `servodyn run`.
+
+use std::path::Path;
+
+use servodyn::study::text::model_lines;
+use servodyn::study::{Failure, run_observed};
+
+use crate::out::{OutputOptions, Progress, check_output_dir, load, write};
+
+/// `servodyn run`. A run that fails part-way writes what it computed, flagged as partial in
+/// `PARTIAL.txt` and in the summary, and still exits with the run's failure.
+pub fn run(
+    path: &Path,
+    out: &Path,
+    set: &[String],
+    limits: &[String],
+    opts: OutputOptions,
+) -> Result<(), Failure> {
+    check_output_dir(out, opts)?;
+    let scenario = load(path, set, limits)?;
+    let bar = Progress::new(
+        scenario.grid.steps,
+        "{bar:40} step {pos}/{len}, {elapsed}, about {eta} to go",
+        opts.quiet,
+    );
+    let (done, failure) = run_observed(scenario, &mut |n| bar.set(n));
+    bar.finish();
+    // The internal-dynamics series is computed once, for the files and the summary.
+    let internal = done.internal_dynamics();
+    let mut files = done.files(internal.as_deref())?;
+    if let Some(msg) = &failure {
+        files.push((
+            "PARTIAL.txt".to_string(),
+            format!("partial results: the run stopped early\n{msg}\n").into_bytes(),
+        ));
+    }
+    write(out, &files)?;
+    if !opts.quiet {
+        for line in model_lines(&done.scenario)
+            .into_iter()
+            .chain(done.summary().lines())
+            .chain(done.internal_line(internal.as_deref()))
+        {
+            println!("{line}");
+        }
+        if failure.is_some() {
+            println!(
+                "partial    the run stopped at t = {:.6} s: these are the results up to there (see PARTIAL.txt)",
+                done.trajectory.energy.last().map_or(0.0, |e| e.t)
+            );
+        }
+        let names: Vec<&str> = files.iter().map(|f| f.0.as_str()).collect();
+        println!("wrote      {} in {}", names.join(", "), out.display());
+    }
+    match failure {
+        Some(msg) => Err(Failure::Run(format!(
+            "{msg}\npartial results up to the failure were written to {}",
+            out.display()
+        ))),
+        None => Ok(()),
+    }
+}

@@ -1,0 +1,119 @@
+//! Actuators (`[[actuators]]`): an unknown torque (or force) on a joint coordinate, or on any
+//! coordinate by name, optionally bounded.
+
+use serde::Deserialize;
+
+use crate::model::servo::Actuator;
+use crate::scenario::context::Context;
+use crate::scenario::error::ScenarioError;
+
+/// An actuator: an unknown torque on a joint's augmented angle.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorSpec {
+    /// Name used in messages and output.
+    pub name: String,
+    /// The joint whose augmented angle (or slide) the actuator drives.
+    pub joint: Option<String>,
+    /// Instead of `joint`: a coordinate by name, e.g. `mass.x` (a particle coordinate).
+    pub coordinate: Option<String>,
+    /// Torque bounds: `limit = 500.0` for ±500 N m, or `limit = [lo, hi]`.
+    pub limit: Option<LimitSpec>,
+}
+
+/// A symmetric limit ±L or a range [lo, hi].
+#[derive(Debug, Clone, Deserialize)]
+#[serde(untagged)]
+pub enum LimitSpec {
+    /// ±L.
+    Symmetric(f64),
+    /// [lo, hi].
+    Range([f64; 2]),
+}
+
+/// The coordinate an actuator drives, and how to name it in messages.
+fn driven(a: &ActuatorSpec, cx: &Context) -> Result<(usize, String), ScenarioError> {
+    let key = format!("actuators[{}].joint", a.name);
+    match (&a.joint, &a.coordinate) {
+        (Some(joint), None) => {
+            let c = cx.mech.coordinate(joint).ok_or_else(|| {
+                let known: Vec<&str> = cx
+                    .mech
+                    .coordinates
+                    .iter()
+                    .map(|x| x.joint.as_str())
+                    .collect();
+                cx.err(
+                    &key,
+                    format!(
+                        "no joint with an augmented coordinate named `{joint}` (known: {})",
+                        known.join(", ")
+                    ),
+                )
+            })?;
+            Ok((c.coordinate, format!("joint `{joint}`")))
+        }
+        (None, Some(name)) => {
+            let names = &cx.sys.coordinate_names;
+            let index = names.iter().position(|c| c == name).ok_or_else(|| {
+                let some: Vec<&str> = names.iter().take(4).map(String::as_str).collect();
+                cx.err(
+                    format!("actuators[{}].coordinate", a.name),
+                    format!("no coordinate named `{name}` (e.g. {})", some.join(", ")),
+                )
+            })?;
+            Ok((index, format!("coordinate `{name}`")))
+        }
+        _ => Err(cx.err(&key, "give exactly one of `joint` and `coordinate`")),
+    }
+}
+
+/// The bounds [lo, hi] of a limit: ±L, or a range.
+fn bounds(a: &ActuatorSpec, cx: &Context) -> Result<Option<[f64; 2]>, ScenarioError> {
+    let key = format!("actuators[{}].limit", a.name);
+    match a.limit {
+        None => Ok(None),
+        Some(LimitSpec::Symmetric(l)) => {
+            if l.is_nan() || l <= 0.0 {
+                return Err(cx.err(
+                    &key,
+                    format!("a symmetric limit must be a positive number, got {l}"),
+                ));
+            }
+            Ok(Some([-l, l]))
+        }
+        Some(LimitSpec::Range([lo, hi])) => {
+            if lo.is_nan() || hi.is_nan() {
+                return Err(cx.err(
+                    &key,
+                    "the bounds must be numbers (±inf is allowed), got NaN",
+                ));
+            }
+            if lo > hi {
+                return Err(cx.err(
+                    &key,
+                    format!("the lower bound {lo} is above the upper bound {hi}"),
+                ));
+            }
+            Ok(Some([lo, hi]))
+        }
+    }
+}
+
+/// Adds the actuator.
+pub(crate) fn build(a: &ActuatorSpec, cx: &mut Context) -> Result<(), ScenarioError> {
+    let (coordinate, what) = driven(a, cx)?;
+    if cx.sys.actuators.iter().any(|x| x.coordinate == coordinate) {
+        return Err(cx.err(
+            format!("actuators[{}].joint", a.name),
+            format!("{what} has two actuators"),
+        ));
+    }
+    let limit = bounds(a, cx)?;
+    cx.sys.actuators.push(Actuator {
+        name: a.name.clone(),
+        coordinate,
+        limit,
+    });
+    Ok(())
+}

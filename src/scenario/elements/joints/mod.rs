@@ -1,0 +1,313 @@
+//! Joints, planar (`[[joints]]`) and spatial (`[[spatial_joints]]`): the keys every joint has
+//! (name, type, the two bodies and their points), the registry of joint types, and the three
+//! phases a joint takes part in: declaring its coordinate, placing its child, and assembling
+//! its constraints and loads. A joint type is one file implementing [`JointKind`] and one line
+//! in [`PLANAR`] or [`SPATIAL`].
+
+mod planar_revolute;
+mod spatial_prismatic;
+mod spatial_revolute;
+mod spherical;
+
+use serde::Deserialize;
+use serde::de::DeserializeOwned;
+
+use crate::math::quadratic::Quadratic;
+use crate::model::bodies::planar::PlanarPose;
+use crate::model::mechanism::{BodyRef, CoordinateKind, JointRecord};
+use crate::scenario::context::Context;
+use crate::scenario::error::ScenarioError;
+use crate::scenario::locate::suggest_field;
+
+/// A joint type's own keys and how it builds.
+pub(crate) trait JointKind {
+    /// The relative coordinate the joint adds (angle or slide), if any.
+    fn coordinate(&self) -> Option<CoordinateKind>;
+    /// Checks the type's own keys (before any body is placed).
+    fn check(&self, joint: &Joint, cx: &Context) -> Result<(), ScenarioError>;
+    /// The child's initial pose from the parent's, when the joint gives an initial value
+    /// (planar joints).
+    fn place(&self, _joint: &Joint, _parent: &PlanarPose) -> Option<PlanarPose> {
+        None
+    }
+    /// Adds the joint's constraints, its coordinate's initial value and rate, and its loads.
+    fn assemble(&self, joint: &Joint, cx: &mut Context) -> Result<(), ScenarioError>;
+}
+
+type Parse = fn(toml::Table) -> Result<Box<dyn JointKind>, toml::de::Error>;
+
+fn parse<T: JointKind + DeserializeOwned + 'static>(
+    table: toml::Table,
+) -> Result<Box<dyn JointKind>, toml::de::Error> {
+    Ok(Box::new(toml::Value::Table(table).try_into::<T>()?))
+}
+
+/// The planar joint types by their `type` (the first is the default).
+const PLANAR: &[(&str, Parse)] = &[("revolute", parse::<planar_revolute::Revolute>)];
+
+/// The spatial joint types by their `type`.
+const SPATIAL: &[(&str, Parse)] = &[
+    ("spherical", parse::<spherical::Spherical>),
+    ("revolute", parse::<spatial_revolute::Revolute>),
+    ("prismatic", parse::<spatial_prismatic::Prismatic>),
+];
+
+/// The keys every joint has; the rest of its table belongs to its type.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JointEnds {
+    name: String,
+    #[serde(rename = "type")]
+    kind: Option<String>,
+    parent: String,
+    parent_point: Option<Vec<f64>>,
+    child: String,
+    child_point: Option<Vec<f64>>,
+}
+
+const COMMON_KEYS: [&str; 6] = [
+    "name",
+    "type",
+    "parent",
+    "parent_point",
+    "child",
+    "child_point",
+];
+
+/// A joint with its bodies resolved, its type, and its coordinate once declared.
+pub(crate) struct Joint {
+    pub name: String,
+    /// `joints` or `spatial_joints`, for keys in messages.
+    pub group: &'static str,
+    pub parent: Option<BodyRef>,
+    pub child: BodyRef,
+    pub parent_point: Vec<f64>,
+    pub child_point: Vec<f64>,
+    /// Index of the joint's coordinate in q.
+    pub coordinate: Option<usize>,
+    kind: Box<dyn JointKind>,
+}
+
+impl Joint {
+    /// The key `group[name].k`.
+    pub fn key(&self, k: &str) -> String {
+        format!("{}[{}].{k}", self.group, self.name)
+    }
+
+    /// The parent's point as functions of q.
+    pub fn parent_point(&self, cx: &Context) -> Result<Vec<Quadratic>, ScenarioError> {
+        cx.point(&self.key("parent_point"), self.parent, &self.parent_point)
+    }
+
+    /// The child's point as functions of q.
+    pub fn child_point(&self, cx: &Context) -> Result<Vec<Quadratic>, ScenarioError> {
+        cx.point(
+            &self.key("child_point"),
+            Some(self.child),
+            &self.child_point,
+        )
+    }
+
+    /// A vector fixed on the parent (or the world) as functions of q.
+    pub fn parent_vector(&self, cx: &Context, x: &[f64]) -> Vec<Quadratic> {
+        cx.vector("", self.parent, x)
+            .expect("a vector of the parent's dimension")
+    }
+
+    /// A vector fixed on the child as functions of q.
+    pub fn child_vector(&self, cx: &Context, x: &[f64]) -> Vec<Quadratic> {
+        cx.vector("", Some(self.child), x)
+            .expect("a vector of the child's dimension")
+    }
+}
+
+/// Parses one joint table: the common keys, then the type's own keys.
+fn parse_joint(
+    mut table: toml::Table,
+    index: usize,
+    spatial: bool,
+    cx: &Context,
+) -> Result<(JointEnds, Box<dyn JointKind>), ScenarioError> {
+    let group = if spatial { "spatial_joints" } else { "joints" };
+    let name = match table.get("name").and_then(|n| n.as_str()) {
+        Some(n) => n.to_string(),
+        None => index.to_string(),
+    };
+    let fail = |e: toml::de::Error, known: &[&str]| {
+        let message = e.to_string();
+        let field = message
+            .split('`')
+            .nth(1)
+            .filter(|_| message.contains("unknown field") || message.contains("\nin `"))
+            .unwrap_or("name");
+        let listed = message.replace(
+            "expected one of ",
+            &format!("expected one of `{}`, ", known.join("`, `")),
+        );
+        cx.err(
+            format!("{group}[{name}].{field}"),
+            suggest_field(&listed).trim_end().to_string(),
+        )
+    };
+    let mut common = toml::Table::new();
+    for k in COMMON_KEYS {
+        if let Some(v) = table.remove(k) {
+            common.insert(k.to_string(), v);
+        }
+    }
+    let ends: JointEnds = toml::Value::Table(common)
+        .try_into()
+        .map_err(|e| fail(e, &[]))?;
+    let types = if spatial { SPATIAL } else { PLANAR };
+    let kind = ends
+        .kind
+        .as_deref()
+        .unwrap_or(if spatial { "" } else { types[0].0 });
+    let known: Vec<&str> = types.iter().map(|t| t.0).collect();
+    let Some((_, parse)) = types.iter().find(|t| t.0 == kind) else {
+        let what = if spatial {
+            "spatial joint type"
+        } else {
+            "joint type"
+        };
+        return Err(cx.err(
+            format!("{group}[{name}].type"),
+            format!("unknown {what} `{kind}` (known: {})", known.join(", ")),
+        ));
+    };
+    let kind = parse(table).map_err(|e| fail(e, &COMMON_KEYS))?;
+    Ok((ends, kind))
+}
+
+/// Phase 1: every joint's bodies resolved, its own keys checked, and its coordinate added
+/// (planar joints first, then spatial ones, each in the order of the file).
+pub(crate) fn declare(
+    planar: &[toml::Table],
+    spatial: &[toml::Table],
+    cx: &mut Context,
+) -> Result<Vec<Joint>, ScenarioError> {
+    let mut joints = Vec::new();
+    let tagged = planar
+        .iter()
+        .map(|t| (t, false))
+        .chain(spatial.iter().map(|t| (t, true)));
+    for (index, (table, is_spatial)) in tagged.enumerate() {
+        let (ends, kind) = parse_joint(table.clone(), index, is_spatial, cx)?;
+        let group = if is_spatial {
+            "spatial_joints"
+        } else {
+            "joints"
+        };
+        let key = |k: &str| format!("{group}[{}].{k}", ends.name);
+        let parent = cx.body_in(&key("parent"), &ends.parent, is_spatial)?;
+        let child = cx
+            .body_in(&key("child"), &ends.child, is_spatial)?
+            .ok_or_else(|| {
+                cx.err(
+                    key("child"),
+                    "the child must be a body; put the ground as `parent`",
+                )
+            })?;
+        if parent == Some(child) {
+            return Err(cx.err(key("child"), "a joint needs two different bodies"));
+        }
+        let dim = if is_spatial { 3 } else { 2 };
+        for (k, p) in [
+            ("parent_point", &ends.parent_point),
+            ("child_point", &ends.child_point),
+        ] {
+            if let Some(p) = p.as_ref().filter(|p| p.len() != dim) {
+                return Err(cx.err(
+                    key(k),
+                    format!("expected {dim} coordinates, got {}", p.len()),
+                ));
+            }
+        }
+        let mut joint = Joint {
+            parent_point: ends.parent_point.clone().unwrap_or(vec![0.0; dim]),
+            child_point: ends.child_point.clone().unwrap_or(vec![0.0; dim]),
+            name: ends.name,
+            group,
+            parent,
+            child,
+            coordinate: None,
+            kind,
+        };
+        joint.parent_point(cx)?;
+        joint.child_point(cx)?;
+        joint.kind.check(&joint, cx)?;
+        joint.coordinate = joint
+            .kind
+            .coordinate()
+            .map(|k| cx.add_joint_coordinate(&joint.name, k));
+        cx.mech.joints.push(JointRecord {
+            name: joint.name.clone(),
+            parent,
+            child,
+            parent_point: joint.parent_point.clone(),
+            child_point: joint.child_point.clone(),
+        });
+        joints.push(joint);
+    }
+    Ok(joints)
+}
+
+/// Phase 2: planar bodies without an explicit pose placed through the joints, from the
+/// ground outwards, until no joint places another body.
+pub(crate) fn place(joints: &[Joint], cx: &mut Context) {
+    let ground = PlanarPose {
+        position: nalgebra::Vector2::zeros(),
+        angle: 0.0,
+        velocity: nalgebra::Vector2::zeros(),
+        omega: 0.0,
+    };
+    loop {
+        let mut progress = false;
+        for j in joints {
+            let BodyRef::Planar(child) = j.child else {
+                continue;
+            };
+            if cx.poses[child].is_some() {
+                continue;
+            }
+            let parent = match j.parent {
+                None => ground,
+                Some(BodyRef::Planar(p)) => match cx.poses[p] {
+                    Some(pose) => pose,
+                    None => continue,
+                },
+                Some(BodyRef::Spatial(_)) => continue,
+            };
+            if let Some(pose) = j.kind.place(j, &parent) {
+                cx.poses[child] = Some(pose);
+                progress = true;
+            }
+        }
+        if !progress {
+            break;
+        }
+    }
+}
+
+/// Phase 3: every joint's constraints, coordinate values and loads.
+pub(crate) fn assemble(joints: &[Joint], cx: &mut Context) -> Result<(), ScenarioError> {
+    for j in joints {
+        j.kind.assemble(j, cx)?;
+    }
+    Ok(())
+}
+
+/// Whether a given angle is the geometric one up to whole turns.
+pub(crate) fn same_angle(given: f64, alpha: f64) -> bool {
+    (given - alpha).sin().abs() + (1.0 - (given - alpha).cos()).max(0.0) <= 1e-9
+}
+
+/// The error for a given angle that the poses do not give.
+pub(crate) fn angle_mismatch(cx: &Context, key: String, given: f64, alpha: f64) -> ScenarioError {
+    cx.err(
+        key,
+        format!(
+            "{given} rad does not match the bodies' initial poses, which give {alpha} rad (mod 2π)"
+        ),
+    )
+}

@@ -1,0 +1,146 @@
+//! Scenario files: TOML descriptions of a mechanism, its initial state and the integrator
+//! settings (documented key by key in `trajectories/README.md`), their `extends` and the
+//! `--set` overrides, and the build of a [`Mechanism`] from them.
+//!
+//! Text → table (with `extends` and overrides applied) → [`ScenarioFile`] → build: a driver
+//! ([`build`]) runs the phases over the element kinds of [`elements`], which share one
+//! build context and one resolver of "body + point".
+
+mod build;
+mod context;
+pub mod elements;
+mod error;
+mod extends;
+pub mod file;
+mod locate;
+pub mod overrides;
+mod settings;
+
+use std::path::Path;
+
+pub use context::EndSpec;
+pub use error::ScenarioError;
+pub use file::ScenarioFile;
+pub use overrides::{apply_override, resolve_key, set_value};
+
+use crate::model::mechanism::Mechanism;
+use crate::scheme::bem::NewtonSettings;
+use crate::scheme::simulate::TimeGrid;
+
+/// The name that stands for the fixed ground in joints, springs and dampers.
+pub const GROUND: &str = "ground";
+
+/// A loaded scenario: the mechanism, the time grid and the Newton settings.
+pub struct Scenario {
+    /// The file name, for messages.
+    pub file: String,
+    /// The file as parsed (after `extends` and `--set`).
+    pub spec: ScenarioFile,
+    /// The table the spec was read from (after `extends` and `--set`): settings of a
+    /// comparison patch a copy of it.
+    pub table: toml::Table,
+    /// The file's own text, where messages find the lines of keys.
+    text: String,
+    /// The built mechanism and its initial state.
+    pub mechanism: Mechanism,
+    /// The time grid.
+    pub grid: TimeGrid,
+    /// The Newton settings.
+    pub newton: NewtonSettings,
+}
+
+/// Reads a scenario file, applies `--set KEY=VALUE` overrides and builds the mechanism.
+pub fn load(path: &Path, overrides: &[String]) -> Result<Scenario, ScenarioError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
+        file: file.clone(),
+        message: e.to_string(),
+    })?;
+    from_str(&text, &file, overrides)
+}
+
+/// Like [`load`], from the file's text; `file` names it in messages.
+pub fn from_str(text: &str, file: &str, overrides: &[String]) -> Result<Scenario, ScenarioError> {
+    let parse = |message: String| ScenarioError::Parse {
+        file: file.to_string(),
+        message: locate::suggest_field(&message),
+    };
+    let table: toml::Table = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+    let extends = table.contains_key("extends");
+    if overrides.is_empty() && !extends {
+        // Straight from the text, so that errors point at the file's lines.
+        let spec: ScenarioFile = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        return finish(spec, table, text, file);
+    }
+    let mut table = extends::resolve_extends(table, Path::new(file), 0)?;
+    for arg in overrides {
+        apply_override(&mut table, arg)?;
+    }
+    let what = match (extends, overrides.is_empty()) {
+        (true, true) => "merged with the scenario it extends",
+        (true, false) => "merged with the scenario it extends and with the --set overrides",
+        _ => "with the --set overrides",
+    };
+    Scenario::from_table(table, text, file, what)
+}
+
+impl Scenario {
+    /// The scenario of a table (after `extends` and overrides); `text` is the file's own text
+    /// and `what` says in messages how the table differs from it.
+    fn from_table(
+        table: toml::Table,
+        text: &str,
+        file: &str,
+        what: &str,
+    ) -> Result<Scenario, ScenarioError> {
+        let parse = |message: String| ScenarioError::Parse {
+            file: file.to_string(),
+            message: locate::suggest_field(&message),
+        };
+        let patched = toml::to_string(&table).map_err(|e| parse(e.to_string()))?;
+        let spec: ScenarioFile = toml::from_str(&patched)
+            .map_err(|e| parse(format!("{what} (lines count in the merged text): {e}")))?;
+        finish(spec, table, text, file)
+    }
+
+    /// The scenario with `patch` applied to a copy of its table, built anew.
+    pub fn patched(
+        &self,
+        patch: impl FnOnce(&mut toml::Table) -> Result<(), String>,
+    ) -> Result<Scenario, ScenarioError> {
+        let mut table = self.table.clone();
+        patch(&mut table).map_err(|message| ScenarioError::Override {
+            arg: self.file.clone(),
+            message,
+        })?;
+        Self::from_table(table, &self.text, &self.file, "with the setting")
+    }
+}
+
+/// Builds the mechanism of a parsed scenario; errors find their key's line in `text`.
+fn finish(
+    spec: ScenarioFile,
+    table: toml::Table,
+    text: &str,
+    file: &str,
+) -> Result<Scenario, ScenarioError> {
+    let (mechanism, grid, newton) = build::build(&spec, file).map_err(|e| match e {
+        ScenarioError::Invalid { file, key, message } => {
+            let message = match locate::locate(text, &key) {
+                Some((line, column)) => format!("{message} (line {line}, column {column})"),
+                None => message,
+            };
+            ScenarioError::Invalid { file, key, message }
+        }
+        other => other,
+    })?;
+    Ok(Scenario {
+        file: file.to_string(),
+        spec,
+        table,
+        text: text.to_string(),
+        mechanism,
+        grid,
+        newton,
+    })
+}

@@ -1,0 +1,230 @@
+//! Studies of a scenario: a run with its summary and files, the settings of a comparison,
+//! the replay of a torque table, and the text of reports. Everything is returned, nothing
+//! printed: the command line lives in the binary.
+
+pub mod replay;
+pub mod settings;
+pub mod text;
+
+use std::path::Path;
+
+use crate::analysis::summary::Summary;
+use crate::output::tables::{Table, energy_table, states_table, torques_table};
+use crate::scenario::{self, Scenario};
+use crate::scheme::simulate::{Trajectory, simulate};
+
+/// Why a command failed; each kind has its exit code.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Failure {
+    /// A scenario, override or input file is invalid (exit code 3).
+    #[error("{0}")]
+    Input(String),
+    /// The simulation failed, e.g. Newton did not converge (exit code 4).
+    #[error("{0}")]
+    Run(String),
+    /// Results could not be written (exit code 5).
+    #[error("{0}")]
+    Output(String),
+}
+
+impl Failure {
+    /// The process exit code of this kind of failure (3, 4 or 5).
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            Failure::Input(_) => 3,
+            Failure::Run(_) => 4,
+            Failure::Output(_) => 5,
+        }
+    }
+}
+
+impl From<scenario::ScenarioError> for Failure {
+    fn from(e: scenario::ScenarioError) -> Self {
+        Failure::Input(e.to_string())
+    }
+}
+
+/// A scenario and its completed run.
+pub struct Completed {
+    /// The scenario as loaded.
+    pub scenario: Scenario,
+    /// Its run.
+    pub trajectory: Trajectory,
+}
+
+impl Completed {
+    /// The run's summary figures.
+    pub fn summary(&self) -> Summary {
+        let m = &self.scenario.mechanism;
+        Summary::of(m, &m.system.servos, &self.trajectory, self.scenario.grid.dt)
+    }
+
+    /// The summary line on the internal dynamics of a servo run, if analysed.
+    pub fn internal_line(&self, series: Option<&[Option<(f64, f64)>]>) -> Option<String> {
+        let series = series?;
+        let start = series.first().copied().flatten()?;
+        let known: Vec<(f64, f64)> = series.iter().flatten().copied().collect();
+        let max_growth = known.iter().map(|x| x.0).fold(f64::NEG_INFINITY, f64::max);
+        let min_coupling = known.iter().map(|x| x.1).fold(f64::INFINITY, f64::min);
+        let word = |g: f64| {
+            if g * self.scenario.grid.dt > 1e-6 {
+                "unstable"
+            } else if g * self.scenario.grid.dt < -1e-6 {
+                "stable"
+            } else {
+                "marginal"
+            }
+        };
+        let mut line = format!(
+            "internal   growth rate {:+.4} 1/s at the start ({}), at most {:+.4} 1/s along the run ({}); coupling down to {min_coupling:.3e}",
+            start.0,
+            word(start.0),
+            max_growth,
+            word(max_growth)
+        );
+        if word(max_growth) == "unstable" {
+            let t = series
+                .iter()
+                .zip(&self.trajectory.energy)
+                .find(|(x, _)| x.is_some_and(|x| word(x.0) == "unstable"))
+                .map_or(0.0, |(_, e)| e.t);
+            line.push_str(&format!(
+                "\nwarning    the internal dynamics turn unstable from t = {t:.4} s: deviations from this motion grow (see `servodyn check`)"
+            ));
+        }
+        if min_coupling < 1e-2 {
+            line.push_str("\nwarning    the servo/actuator coupling gets small: the mechanism nears a singular configuration");
+        }
+        Some(line)
+    }
+
+    /// The internal-dynamics growth rate and coupling at every state of a servo run (small
+    /// problems only, see [`crate::analysis::internal::ALONG_RUN_LIMIT`]).
+    pub fn internal_dynamics(&self) -> Option<Vec<Option<(f64, f64)>>> {
+        let sys = &self.scenario.mechanism.system;
+        let unknowns = sys.dim() + sys.constraint_count() + sys.actuators.len();
+        (!sys.servos.is_empty() && unknowns <= crate::analysis::internal::ALONG_RUN_LIMIT).then(
+            || {
+                crate::analysis::internal::along_run(
+                    sys,
+                    &self.trajectory,
+                    self.scenario.grid.dt,
+                    self.scenario.newton,
+                )
+            },
+        )
+    }
+
+    /// `states.csv` (with the internal-dynamics columns `internal_growth` [1/s] and
+    /// `coupling` when the series of [`Completed::internal_dynamics`] is given), `energy.csv`
+    /// and, with actuators, `torques.csv`.
+    pub fn files(
+        &self,
+        internal: Option<&[Option<(f64, f64)>]>,
+    ) -> Result<Vec<(String, Vec<u8>)>, Failure> {
+        let m = &self.scenario.mechanism;
+        let mut states = states_table(m, &m.system.servos, &self.trajectory);
+        if let Some(series) = internal {
+            states
+                .header
+                .extend(["internal_growth".to_string(), "coupling".to_string()]);
+            for (row, value) in states.rows.iter_mut().zip(series) {
+                let (g, c) = value.unwrap_or((f64::NAN, f64::NAN));
+                row.extend([g, c]);
+            }
+        }
+        let mut tables = vec![
+            ("states.csv", states),
+            ("energy.csv", energy_table(&self.trajectory)),
+        ];
+        if !m.system.actuators.is_empty() {
+            tables.push(("torques.csv", torques_table(m, &self.trajectory)));
+        }
+        render(tables)
+    }
+}
+
+/// Renders tables as CSV files (name, bytes).
+pub fn render(tables: Vec<(&str, Table)>) -> Result<Vec<(String, Vec<u8>)>, Failure> {
+    tables
+        .into_iter()
+        .map(|(name, t)| {
+            t.to_csv()
+                .map(|b| (name.to_string(), b))
+                .map_err(|e| Failure::Output(format!("cannot render {name}: {e}")))
+        })
+        .collect()
+}
+
+/// Loads a scenario and runs it.
+pub fn load_and_run(path: &Path, set: &[String]) -> Result<Completed, Failure> {
+    let scenario = scenario::load(path, set).map_err(|e| Failure::Input(e.to_string()))?;
+    run_scenario(scenario)
+}
+
+/// Runs a loaded scenario.
+pub fn run_scenario(scenario: Scenario) -> Result<Completed, Failure> {
+    let m = &scenario.mechanism;
+    let trajectory = simulate(
+        &m.system,
+        m.q0.clone(),
+        m.v0.clone(),
+        scenario.grid,
+        scenario.newton,
+    )
+    .map_err(|e| {
+        let mut msg = format!("{}: {}", scenario.file, e.error);
+        if !m.system.servos.is_empty() {
+            msg.push_str(&text::servo_failure_hint(&scenario, &e.partial));
+        }
+        Failure::Run(msg)
+    })?;
+    Ok(Completed {
+        scenario,
+        trajectory,
+    })
+}
+
+/// Runs a loaded scenario, reporting each completed step to `progress`. A run that fails
+/// part-way returns its states up to the failure with the error (and, for servo problems,
+/// what the failure means).
+pub fn run_observed(
+    scenario: Scenario,
+    progress: &mut dyn FnMut(usize),
+) -> (Completed, Option<String>) {
+    let m = &scenario.mechanism;
+    let result = crate::scheme::simulate::simulate_observed(
+        &m.system,
+        m.q0.clone(),
+        m.v0.clone(),
+        scenario.grid,
+        scenario.newton,
+        progress,
+    );
+    let (trajectory, failure) = match result {
+        Ok(t) => (t, None),
+        Err(e) => {
+            let mut msg = format!("{}: {}", scenario.file, e.error);
+            if !m.system.servos.is_empty() {
+                msg.push_str(&text::servo_failure_hint(&scenario, &e.partial));
+            }
+            (*e.partial, Some(msg))
+        }
+    };
+    let done = Completed {
+        scenario,
+        trajectory,
+    };
+    (done, failure)
+}
+
+/// The runs as labelled curves of a figure.
+pub fn labelled(runs: &[(String, Completed)]) -> Vec<crate::output::figures::Labelled<'_>> {
+    runs.iter()
+        .map(|(label, c)| crate::output::figures::Labelled {
+            label: label.clone(),
+            mechanism: &c.scenario.mechanism,
+            trajectory: &c.trajectory,
+        })
+        .collect()
+}
