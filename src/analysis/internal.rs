@@ -58,7 +58,10 @@ fn null_space(a: &DMatrix<f64>, n: usize) -> DMatrix<f64> {
             basis.push(vt.row(i).transpose());
         }
     }
-    // Rows beyond the singular values (n > rows) are null directions too.
+    if basis.is_empty() {
+        // A fully constrained step (e.g. a fully actuated servo problem): nothing is free.
+        return DMatrix::zeros(n, 0);
+    }
     DMatrix::from_columns(&basis)
 }
 
