@@ -4,6 +4,7 @@
 //! its constraints and loads. A joint type is one file implementing [`JointKind`] and one line
 //! in [`PLANAR`] or [`SPATIAL`].
 
+mod planar_prismatic;
 mod planar_revolute;
 mod spatial_prismatic;
 mod spatial_revolute;
@@ -43,7 +44,10 @@ fn parse<T: JointKind + DeserializeOwned + 'static>(
 }
 
 /// The planar joint types by their `type` (the first is the default).
-const PLANAR: &[(&str, Parse)] = &[("revolute", parse::<planar_revolute::Revolute>)];
+const PLANAR: &[(&str, Parse)] = &[
+    ("revolute", parse::<planar_revolute::Revolute>),
+    ("prismatic", parse::<planar_prismatic::Prismatic>),
+];
 
 /// The spatial joint types by their `type`.
 const SPATIAL: &[(&str, Parse)] = &[
