@@ -3,6 +3,7 @@
 
 use serde::Deserialize;
 
+use crate::math::linalg::DenseMatrix;
 use crate::math::quadratic::Quadratic;
 use crate::model::mechanism::{BodyRef, StartMove};
 use crate::scenario::context::Context;
@@ -14,7 +15,8 @@ use crate::scheme::start::{Hold, consistent_start};
 #[serde(deny_unknown_fields)]
 pub struct StartSpec {
     /// Joint names (their coordinate is held) or body names (their orientation is held);
-    /// default: every joint coordinate without an actuator.
+    /// default: every joint coordinate without an actuator that the constraints, the servo
+    /// equations and the holds before it leave free.
     pub hold: Option<Vec<String>>,
 }
 
@@ -55,24 +57,73 @@ fn orientation_holds(name: &str, body: BodyRef, cx: &Context) -> Vec<Hold> {
     }
 }
 
-/// The held quantities: as listed, or every coordinate without an actuator.
-fn holds(spec: &StartSpec, cx: &Context) -> Result<Vec<Hold>, ScenarioError> {
-    let Some(names) = &spec.hold else {
-        return Ok(cx
-            .mech
-            .coordinates
+/// The rows of the start solve's Jacobian at q0: constraints, then servo equations.
+fn start_rows(cx: &Context) -> Vec<Vec<f64>> {
+    let (n, m, k) = (
+        cx.sys.dim(),
+        cx.sys.constraint_count(),
+        cx.sys.servo_count(),
+    );
+    let mut j = DenseMatrix::zeros(m + k, n);
+    cx.sys.add_jacobian(&cx.q0, 0, 0, &mut j);
+    cx.sys.add_servo_jacobian(&cx.q0, m, &mut j);
+    (0..m + k)
+        .map(|r| (0..n).map(|c| j.get(r, c)).collect())
+        .collect()
+}
+
+/// Appends `row` to the orthonormal `basis` if it is independent of it (relative remainder
+/// above 1e-8, modified Gram-Schmidt applied twice against rounding); says whether it was.
+fn extend_basis(basis: &mut Vec<Vec<f64>>, mut row: Vec<f64>) -> bool {
+    let size = row.iter().map(|x| x * x).sum::<f64>().sqrt();
+    for _ in 0..2 {
+        for b in basis.iter() {
+            let c: f64 = b.iter().zip(&row).map(|(x, y)| x * y).sum();
+            row.iter_mut().zip(b).for_each(|(r, x)| *r -= c * x);
+        }
+    }
+    let norm = row.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if norm <= 1e-8 * size {
+        return false;
+    }
+    basis.push(row.into_iter().map(|x| x / norm).collect());
+    true
+}
+
+/// The default holds: every coordinate without an actuator, in order, as long as it is
+/// independent of the constraints, the servo equations and the holds before it (a closed
+/// loop or a servo on a joint coordinate already fixes some of them).
+fn default_holds(cx: &Context) -> Vec<Hold> {
+    let mut basis = Vec::new();
+    for row in start_rows(cx) {
+        extend_basis(&mut basis, row);
+    }
+    let mut holds = Vec::new();
+    for a in &cx.mech.coordinates {
+        if cx
+            .sys
+            .actuators
             .iter()
-            .filter(|a| {
-                !cx.sys
-                    .actuators
-                    .iter()
-                    .any(|x| x.coordinate == a.coordinate)
-            })
-            .map(|a| Hold {
+            .any(|x| x.coordinate == a.coordinate)
+        {
+            continue;
+        }
+        let mut row = vec![0.0; cx.sys.dim()];
+        row[a.coordinate] = 1.0;
+        if extend_basis(&mut basis, row) {
+            holds.push(Hold {
                 name: a.joint.clone(),
                 function: Quadratic::coordinate(a.coordinate, 1.0),
-            })
-            .collect());
+            });
+        }
+    }
+    holds
+}
+
+/// The held quantities: as listed, or the default ones.
+fn holds(spec: &StartSpec, cx: &Context) -> Result<Vec<Hold>, ScenarioError> {
+    let Some(names) = &spec.hold else {
+        return Ok(default_holds(cx));
     };
     let mut holds = Vec::new();
     for name in names {
