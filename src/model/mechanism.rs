@@ -66,6 +66,14 @@ impl CoordinateKind {
         }
     }
 
+    /// The unit of its rate: `rad/s` or `m/s`.
+    pub fn rate_unit(self) -> &'static str {
+        match self {
+            Self::Angle => "rad/s",
+            Self::Slide => "m/s",
+        }
+    }
+
     /// The unit of a viscous friction coefficient on it.
     pub fn damping_unit(self) -> &'static str {
         match self {
@@ -84,6 +92,8 @@ pub struct JointCoordinate {
     pub coordinate: usize,
     /// Angle or slide.
     pub kind: CoordinateKind,
+    /// The friction laws acting on it (none without friction).
+    pub friction: Vec<crate::model::forces::friction::FrictionLaw>,
 }
 
 /// A body of the mechanism by kind and index, or the ground (`None` where a body may be the

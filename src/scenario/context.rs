@@ -58,6 +58,7 @@ impl<'a> Context<'a> {
             joint: joint.to_string(),
             coordinate,
             kind,
+            friction: Vec::new(),
         });
         coordinate
     }

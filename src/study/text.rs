@@ -7,6 +7,7 @@ use super::{Completed, Failure};
 use crate::analysis::internal::{Verdict, internal_dynamics};
 use crate::analysis::percussion::passive_links;
 use crate::analysis::summary::Summary;
+use crate::model::forces::friction::FrictionLaw;
 use crate::model::mechanism::CoordinateKind;
 use crate::output::tables::Table;
 use crate::scenario::Scenario;
@@ -44,6 +45,18 @@ pub fn model_lines(s: &Scenario) -> Vec<String> {
         count(m.system.dim(), "coordinate", "coordinates"),
         count(m.system.constraint_count(), "constraint", "constraints")
     ));
+    let friction: Vec<String> = m
+        .coordinates
+        .iter()
+        .filter(|c| !c.friction.is_empty())
+        .map(|c| {
+            let laws: Vec<String> = c.friction.iter().map(|l| describe(l, c.kind)).collect();
+            format!("{}: {}", c.joint, laws.join(" + "))
+        })
+        .collect();
+    if !friction.is_empty() {
+        out.push(format!("friction   {}", friction.join("; ")));
+    }
     for s in &m.start_moves {
         let (name, kind) = (&s.coordinate.joint, s.coordinate.kind);
         let (before, after) = (s.before, s.after);
@@ -61,6 +74,26 @@ pub fn model_lines(s: &Scenario) -> Vec<String> {
         });
     }
     out
+}
+
+/// A friction law with the units of the coordinate it acts on.
+fn describe(law: &FrictionLaw, kind: CoordinateKind) -> String {
+    let (load, rate, damping) = (kind.load_unit(), kind.rate_unit(), kind.damping_unit());
+    match *law {
+        FrictionLaw::Viscous { d } => format!("viscous d = {d} {damping}"),
+        FrictionLaw::Coulomb { coulomb, smoothing } => {
+            format!("Coulomb {coulomb} {load} (smoothing {smoothing} {rate})")
+        }
+        FrictionLaw::Stribeck {
+            coulomb,
+            static_peak,
+            stribeck_rate,
+            d,
+            smoothing,
+        } => format!(
+            "Stribeck {coulomb} {load}, peak {static_peak} {load} over {stribeck_rate} {rate}, d = {d} {damping} (smoothing {smoothing} {rate})"
+        ),
+    }
 }
 
 /// The side-by-side table of summaries, as text and as CSV.

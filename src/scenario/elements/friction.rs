@@ -53,6 +53,14 @@ impl JointLoads<'_> {
         if let Some(f) = self.friction {
             let laws = friction_laws(&cx.check, &key("friction"), f)?;
             if !laws.is_empty() {
+                if let Some(c) = cx
+                    .mech
+                    .coordinates
+                    .iter_mut()
+                    .find(|c| c.coordinate == coordinate)
+                {
+                    c.friction.clone_from(&laws);
+                }
                 cx.sys.dissipators.push(Box::new(JointFriction {
                     name: format!("{joint} friction"),
                     terms: vec![(coordinate, 1.0)],
