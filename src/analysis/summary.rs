@@ -106,11 +106,7 @@ impl Summary {
                     rms: ms.sqrt(),
                     limit: a.limit,
                     saturated_time: saturated_steps as f64 * dt,
-                    unit: mech
-                        .coordinates
-                        .iter()
-                        .find(|c| c.coordinate == a.coordinate)
-                        .map_or("N", |c| c.kind.load_unit()),
+                    unit: mech.load_unit(a.coordinate),
                 }
             })
             .collect();

@@ -255,6 +255,15 @@ impl Mechanism {
         self.coordinates.iter().find(|a| a.joint == joint)
     }
 
+    /// The unit of a load on coordinate `k`: N m on a joint angle, N on a slide or a
+    /// particle's coordinate.
+    pub fn load_unit(&self, k: usize) -> &'static str {
+        self.coordinates
+            .iter()
+            .find(|c| c.coordinate == k)
+            .map_or("N", |c| c.kind.load_unit())
+    }
+
     /// Whether an actuator drives this coordinate.
     pub fn is_actuated(&self, coordinate: usize) -> bool {
         self.system

@@ -48,7 +48,7 @@ pub fn torque_comparison(path: &Path, title: &str, runs: &[Labelled]) -> Result<
         list.push(Panel {
             title: format!("actuator {}", a.name),
             x_label: "t [s]".into(),
-            y_label: format!("{} [N m]", a.name),
+            y_label: format!("{} [{}]", a.name, first.mechanism.load_unit(a.coordinate)),
             series,
         });
     }
