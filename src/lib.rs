@@ -9,6 +9,7 @@
 //! figures. The command line lives in the binary; the library prints nothing.
 
 #![warn(missing_docs)]
+#![warn(clippy::too_many_lines)]
 
 pub mod analysis;
 pub mod bench;

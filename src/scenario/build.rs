@@ -27,15 +27,9 @@ pub(crate) fn build(
     unique_names(spec, &check)?;
     let mut cx = Context::new(check);
     // Bodies, then the joints' coordinates: the order of q.
-    for b in &spec.bodies {
-        planar_body::declare(b, &mut cx)?;
-    }
-    for p in &spec.particles {
-        particle::declare(p, &mut cx)?;
-    }
-    for b in &spec.spatial_bodies {
-        spatial_body::declare(b, &mut cx)?;
-    }
+    each(&spec.bodies, &mut cx, planar_body::declare)?;
+    each(&spec.particles, &mut cx, particle::declare)?;
+    each(&spec.spatial_bodies, &mut cx, spatial_body::declare)?;
     let joints = joints::declare(&spec.joints, &spec.spatial_joints, &mut cx)?;
     // The initial state: explicit poses, then bodies placed through joints.
     cx.poses = spec
@@ -60,18 +54,10 @@ pub(crate) fn build(
     if let Some(g) = &spec.gravity {
         spring::build_gravity(g, &mut cx)?;
     }
-    for s in &spec.springs {
-        spring::build(s, &mut cx)?;
-    }
-    for d in &spec.dampers {
-        damper::build(d, &mut cx)?;
-    }
-    for a in &spec.actuators {
-        actuator::build(a, &mut cx)?;
-    }
-    for s in &spec.servos {
-        servo::build(s, &mut cx)?;
-    }
+    each(&spec.springs, &mut cx, spring::build)?;
+    each(&spec.dampers, &mut cx, damper::build)?;
+    each(&spec.actuators, &mut cx, actuator::build)?;
+    each(&spec.servos, &mut cx, servo::build)?;
     servo::check_count(&cx)?;
     initial_state_consistent(&cx)?;
     planar_body::draw_outlines(&mut cx);
@@ -85,6 +71,15 @@ pub(crate) fn build(
     } = cx;
     (mech.system, mech.q0, mech.v0) = (sys, q0, v0);
     Ok((mech, grid, newton))
+}
+
+/// Runs an element kind's build step on each of its entries, in order.
+fn each<T>(
+    entries: &[T],
+    cx: &mut Context,
+    step: fn(&T, &mut Context) -> Result<(), ScenarioError>,
+) -> Result<(), ScenarioError> {
+    entries.iter().try_for_each(|e| step(e, cx))
 }
 
 /// Every entry's name is usable and unique across all kinds.

@@ -7,8 +7,12 @@ use super::GROUND;
 use super::error::{Check, ScenarioError};
 use crate::math::quadratic::Quadratic;
 use crate::model::System;
-use crate::model::bodies::planar::PlanarPose;
+use crate::model::bodies::planar::{PlanarBody, PlanarPose};
+use crate::model::bodies::spatial::SpatialBody;
 use crate::model::mechanism::{BodyRef, CoordinateKind, JointCoordinate, Mechanism};
+
+/// Functions of q (a point's or a vector's components), or why they cannot be formed.
+pub(crate) type Functions = Result<Vec<Quadratic>, ScenarioError>;
 
 /// What the build steps share: the mechanism and system being assembled, the initial state,
 /// the planar bodies' initial poses while they are placed, and the body names.
@@ -40,9 +44,23 @@ impl<'a> Context<'a> {
         self.check.err(key, message)
     }
 
-    /// Registers a body under its name (names are unique, checked before building).
-    pub fn add_body(&mut self, name: &str, body: BodyRef) {
-        self.bodies.insert(name.to_string(), body);
+    /// Adds a planar body's coordinates and registers it under its name (names are unique,
+    /// checked before building).
+    pub fn add_planar(&mut self, body: PlanarBody) {
+        self.sys
+            .add_coordinates(&body.masses(), body.coordinate_names());
+        let at = BodyRef::Planar(self.mech.bodies.len());
+        self.bodies.insert(body.name.clone(), at);
+        self.mech.bodies.push(body);
+    }
+
+    /// Adds a spatial body's coordinates and registers it under its name.
+    pub fn add_spatial(&mut self, body: SpatialBody) {
+        let names = body.coordinate_names();
+        self.sys.add_coordinates(&body.masses(), names);
+        self.bodies
+            .insert(body.name.clone(), BodyRef::Spatial(self.mech.spatial.len()));
+        self.mech.spatial.push(body);
     }
 
     /// Adds a joint's relative coordinate (massless) and returns its index.
@@ -113,33 +131,17 @@ impl<'a> Context<'a> {
 
     /// The body-fixed point (or, on the ground, the fixed point) `x` as affine functions of
     /// q; `x` must have the body's dimension.
-    pub fn point(
-        &self,
-        key: &str,
-        body: Option<BodyRef>,
-        x: &[f64],
-    ) -> Result<Vec<Quadratic>, ScenarioError> {
+    pub fn point(&self, key: &str, body: Option<BodyRef>, x: &[f64]) -> Functions {
         self.fixed(key, body, x, true)
     }
 
     /// The body-fixed vector (or, on the ground, the fixed vector) `x` as linear functions
     /// of q.
-    pub fn vector(
-        &self,
-        key: &str,
-        body: Option<BodyRef>,
-        x: &[f64],
-    ) -> Result<Vec<Quadratic>, ScenarioError> {
+    pub fn vector(&self, key: &str, body: Option<BodyRef>, x: &[f64]) -> Functions {
         self.fixed(key, body, x, false)
     }
 
-    fn fixed(
-        &self,
-        key: &str,
-        body: Option<BodyRef>,
-        x: &[f64],
-        point: bool,
-    ) -> Result<Vec<Quadratic>, ScenarioError> {
+    fn fixed(&self, key: &str, body: Option<BodyRef>, x: &[f64], point: bool) -> Functions {
         self.check.finite_all(key, x)?;
         if let Some(d) = Self::dimension(body).filter(|&d| d != x.len()) {
             let what = if point { "a point" } else { "a vector" };
@@ -167,7 +169,7 @@ impl<'a> Context<'a> {
     }
 
     /// The coordinates of the particle named `name` as functions of q.
-    pub fn particle(&self, key: &str, name: &str) -> Result<Vec<Quadratic>, ScenarioError> {
+    pub fn particle(&self, key: &str, name: &str) -> Functions {
         self.mech
             .particles
             .iter()
@@ -178,7 +180,7 @@ impl<'a> Context<'a> {
 
     /// A point given as a body (with a body-fixed point, default its centre of mass), or a
     /// particle, or a fixed point of the ground: exactly one of them.
-    pub fn end(&self, key: &str, end: &EndSpec) -> Result<Vec<Quadratic>, ScenarioError> {
+    pub fn end(&self, key: &str, end: &EndSpec) -> Functions {
         match (&end.body, &end.particle, &end.ground) {
             (Some(b), None, None) => {
                 let body = self.body(key, b)?;

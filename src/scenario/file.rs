@@ -28,31 +28,36 @@ pub struct ScenarioFile {
     /// Newton settings.
     #[serde(default)]
     pub newton: NewtonSpec,
-    /// Planar director bodies.
+    /// `[[bodies]]`: planar director bodies (centre of mass and two directors, eq. 15), each
+    /// with its mass, its Euler tensor and (or a joint for) its initial pose.
     #[serde(default)]
     pub bodies: Vec<BodySpec>,
-    /// Point masses.
+    /// `[[particles]]`: point masses with 1, 2 or 3 coordinates.
     #[serde(default)]
     pub particles: Vec<ParticleSpec>,
-    /// Planar joints, one table each; `type` (default `revolute`) chooses the joint type.
+    /// `[[joints]]`: planar joints, one table each; `type` (default `revolute`) chooses the
+    /// joint type, whose spec reads the rest of the table.
     #[serde(default)]
     pub joints: Vec<toml::Table>,
-    /// Springs.
+    /// `[[springs]]`.
     #[serde(default)]
     pub springs: Vec<SpringSpec>,
-    /// Viscous dampers between points.
+    /// `[[dampers]]`: viscous dampers between two points (bodies, particles, the ground),
+    /// whose exact dissipation enters the energy balance.
     #[serde(default)]
     pub dampers: Vec<DamperSpec>,
-    /// Spatial director bodies.
+    /// `[[spatial_bodies]]`: spatial director bodies (12 coordinates).
     #[serde(default)]
     pub spatial_bodies: Vec<SpatialBodySpec>,
-    /// Spatial joints, one table each; `type` chooses the joint type.
+    /// `[[spatial_joints]]`: spatial joints, one table each; `type` chooses the joint type
+    /// (spherical, revolute, prismatic).
     #[serde(default)]
     pub spatial_joints: Vec<toml::Table>,
-    /// Servo constraints.
+    /// `[[servos]]`: servo constraints, outputs that follow a path.
     #[serde(default)]
     pub servos: Vec<ServoSpec>,
-    /// Actuators realising the servo constraints.
+    /// `[[actuators]]`: the unknown torques (forces) that realise the servo constraints, one
+    /// per servo equation (eq. 44).
     #[serde(default)]
     pub actuators: Vec<ActuatorSpec>,
     /// The consistent start of servo problems.

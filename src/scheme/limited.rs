@@ -16,6 +16,69 @@ use crate::math::boxqp::{Bound, BoxQp};
 use crate::math::linalg::DenseMatrix;
 use crate::scheme::bem::{BemStepper, StepError, StepSolution, StepStart};
 
+/// The dynamics block F (the first `ny` rows and columns) of the Newton matrix `a` and the
+/// right-hand sides [−r_D, −A_μ] of δy = a + S δμ.
+fn dynamics_system(a: &DenseMatrix, r: &[f64], ny: usize, k: usize) -> (DenseMatrix, DenseMatrix) {
+    let mut f = DenseMatrix::zeros(ny, ny);
+    for j in 0..ny {
+        for i in 0..ny {
+            f.data[j * ny + i] = a.get(i, j);
+        }
+    }
+    let mut rhs = DenseMatrix::zeros(ny, k + 1);
+    for i in 0..ny {
+        rhs.data[i] = -r[i];
+        for j in 0..k {
+            rhs.data[(j + 1) * ny + i] = -a.get(i, ny + j);
+        }
+    }
+    (f, rhs)
+}
+
+/// The box QP of the torque update, from the solved dynamics `sol` = [a, S]: e = r_S + C a,
+/// H = C S, P = Hᵀ W² H, q = Hᵀ W² e, and the bounds shifted by the current torques `mu`.
+fn torque_qp(
+    a: &DenseMatrix,
+    r: &[f64],
+    sol: &DenseMatrix,
+    weights: &[f64],
+    bounds: &[[f64; 2]],
+    mu: &[f64],
+) -> BoxQp {
+    let k = mu.len();
+    let ny = r.len() - k;
+    let mut e = r[ny..].to_vec();
+    let mut h = DenseMatrix::zeros(k, k);
+    for row in 0..k {
+        for c in 0..ny {
+            let cij = a.get(ny + row, c);
+            if cij != 0.0 {
+                e[row] += cij * sol.get(c, 0);
+                for j in 0..k {
+                    h.data[j * k + row] += cij * sol.get(c, j + 1);
+                }
+            }
+        }
+    }
+    let mut p = DenseMatrix::zeros(k, k);
+    let mut q = vec![0.0; k];
+    for i in 0..k {
+        for row in 0..k {
+            let w2h = weights[row] * weights[row] * h.get(row, i);
+            q[i] += w2h * e[row];
+            for j in 0..k {
+                p.data[j * k + i] += w2h * h.get(row, j);
+            }
+        }
+    }
+    BoxQp {
+        p,
+        q,
+        lo: (0..k).map(|j| bounds[j][0] - mu[j]).collect(),
+        hi: (0..k).map(|j| bounds[j][1] - mu[j]).collect(),
+    }
+}
+
 impl BemStepper<'_> {
     /// The torque-limited step (module documentation), from the guesses for q_{n+1}, λ̄, μ.
     pub fn limited_step(
@@ -92,20 +155,7 @@ impl BemStepper<'_> {
                     ));
                 }
                 self.assemble_matrix(start, &x, &mut a);
-                // F, and the right-hand sides [−r_D, −A_μ].
-                let mut f = DenseMatrix::zeros(ny, ny);
-                for j in 0..ny {
-                    for i in 0..ny {
-                        f.data[j * ny + i] = a.get(i, j);
-                    }
-                }
-                let mut rhs = DenseMatrix::zeros(ny, k + 1);
-                for i in 0..ny {
-                    rhs.data[i] = -r[i];
-                    for j in 0..k {
-                        rhs.data[(j + 1) * ny + i] = -a.get(i, ny + j);
-                    }
-                }
+                let (f, rhs) = dynamics_system(&a, &r, ny, k);
                 let Some(sol) = self.solver.solve_columns(&f, &rhs) else {
                     return Err(fail(
                         iteration,
@@ -113,38 +163,7 @@ impl BemStepper<'_> {
                         "singular dynamics matrix in the torque-limited step".into(),
                     ));
                 };
-                // e = r_S + C a, H = C S.
-                let mut e = r[ny..].to_vec();
-                let mut h = DenseMatrix::zeros(k, k);
-                for row in 0..k {
-                    for c in 0..ny {
-                        let cij = a.get(ny + row, c);
-                        if cij != 0.0 {
-                            e[row] += cij * sol.get(c, 0);
-                            for j in 0..k {
-                                h.data[j * k + row] += cij * sol.get(c, j + 1);
-                            }
-                        }
-                    }
-                }
-                // P = Hᵀ W² H, q = Hᵀ W² e.
-                let mut p = DenseMatrix::zeros(k, k);
-                let mut q = vec![0.0; k];
-                for i in 0..k {
-                    for row in 0..k {
-                        let w2h = weights[row] * weights[row] * h.get(row, i);
-                        q[i] += w2h * e[row];
-                        for j in 0..k {
-                            p.data[j * k + i] += w2h * h.get(row, j);
-                        }
-                    }
-                }
-                let qp = BoxQp {
-                    p,
-                    q,
-                    lo: (0..k).map(|j| bounds[j][0] - x[ny + j]).collect(),
-                    hi: (0..k).map(|j| bounds[j][1] - x[ny + j]).collect(),
-                };
+                let qp = torque_qp(&a, &r, &sol, &weights, &bounds, &x[ny..]);
                 let solved = qp
                     .solve()
                     .map_err(|e| fail(iteration, norm, format!("torque-limit QP failed ({e})")))?;

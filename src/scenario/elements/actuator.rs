@@ -7,17 +7,18 @@ use crate::model::servo::Actuator;
 use crate::scenario::context::Context;
 use crate::scenario::error::ScenarioError;
 
-/// An actuator: an unknown torque on a joint's augmented angle.
+/// An actuator: an unknown torque on a joint's augmented angle (a force on a slide).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ActuatorSpec {
-    /// Name used in messages and output.
+    /// Name used in messages, in the torque table's header and in `--torque-limit NAME=…`.
     pub name: String,
-    /// The joint whose augmented angle (or slide) the actuator drives.
+    /// The joint whose coordinate (augmented angle or slide) the actuator drives.
     pub joint: Option<String>,
     /// Instead of `joint`: a coordinate by name, e.g. `mass.x` (a particle coordinate).
     pub coordinate: Option<String>,
-    /// Torque bounds: `limit = 500.0` for ±500 N m, or `limit = [lo, hi]`.
+    /// Bounds: `limit = 500.0` for ±500 (N m on an angle, N on a slide), or
+    /// `limit = [lo, hi]` (either may be ±inf).
     pub limit: Option<LimitSpec>,
 }
 

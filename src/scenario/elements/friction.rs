@@ -15,15 +15,17 @@ pub struct FrictionSpec {
     /// `viscous`, `coulomb`, `stribeck`, or a sum such as `coulomb+viscous`.
     #[serde(default = "viscous")]
     pub law: String,
-    /// Viscous coefficient d [N m s/rad].
+    /// Viscous coefficient d (`viscous`, `stribeck`): N m s/rad on an angle, N s/m on a
+    /// slide.
     pub d: Option<f64>,
-    /// Coulomb level τ_C [N m].
+    /// Coulomb level τ_C: N m on an angle, N on a slide.
     pub coulomb: Option<f64>,
-    /// Static peak τ_S ≥ τ_C [N m] (Stribeck).
+    /// Static peak τ_S ≥ τ_C of the Stribeck law, in the unit of `coulomb`.
     pub static_peak: Option<f64>,
-    /// Stribeck rate ω_S [rad/s] (Stribeck).
+    /// Stribeck rate ω_S, rad/s on an angle (m/s on a slide), over which the static peak
+    /// falls to the Coulomb level.
     pub stribeck_rate: Option<f64>,
-    /// Smoothing rate ε of the dry-friction sign [rad/s] (Coulomb, Stribeck).
+    /// Smoothing rate ε of the dry-friction sign (Coulomb, Stribeck): rad/s or m/s.
     pub smoothing: Option<f64>,
 }
 
@@ -80,83 +82,98 @@ impl JointLoads<'_> {
     }
 }
 
+/// Reads the values a law needs from a `friction` table and remembers which were used.
+struct LawKeys<'a> {
+    check: &'a Check<'a>,
+    key: &'a str,
+    law: &'a str,
+    used: Vec<&'static str>,
+}
+
+impl LawKeys<'_> {
+    /// The value of `name`, which the law needs: ≥ 0, or > 0 when `positive`.
+    fn get(
+        &mut self,
+        name: &'static str,
+        value: Option<f64>,
+        positive: bool,
+    ) -> Result<f64, ScenarioError> {
+        self.used.push(name);
+        let key = format!("{}.{name}", self.key);
+        let v = value.ok_or_else(|| {
+            let law = self.law;
+            self.check
+                .err(&key, format!("missing: the `{law}` law needs `{name}`"))
+        })?;
+        if positive {
+            self.check.positive(&key, v)
+        } else {
+            self.check.non_negative(&key, v)
+        }
+    }
+
+    /// The law `self.law`; viscous friction with d = 0 is none.
+    fn law(&mut self, f: &FrictionSpec) -> Result<Option<FrictionLaw>, ScenarioError> {
+        const KNOWN: &str = "viscous, coulomb, stribeck, or a sum like coulomb+viscous";
+        Ok(match self.law {
+            "viscous" => {
+                let d = self.get("d", f.d, false)?;
+                (d > 0.0).then_some(FrictionLaw::Viscous { d })
+            }
+            "coulomb" => Some(FrictionLaw::Coulomb {
+                coulomb: self.get("coulomb", f.coulomb, false)?,
+                smoothing: self.get("smoothing", f.smoothing, true)?,
+            }),
+            "stribeck" => Some(self.stribeck(f)?),
+            other => {
+                return Err(self.check.err(
+                    format!("{}.law", self.key),
+                    format!("unknown friction law `{other}` (known: {KNOWN})"),
+                ));
+            }
+        })
+    }
+
+    fn stribeck(&mut self, f: &FrictionSpec) -> Result<FrictionLaw, ScenarioError> {
+        let coulomb = self.get("coulomb", f.coulomb, false)?;
+        let static_peak = self.get("static_peak", f.static_peak, false)?;
+        if static_peak < coulomb {
+            return Err(self.check.err(
+                format!("{}.static_peak", self.key),
+                format!(
+                    "the static peak {static_peak} must not be below the Coulomb level {coulomb}"
+                ),
+            ));
+        }
+        Ok(FrictionLaw::Stribeck {
+            coulomb,
+            static_peak,
+            stribeck_rate: self.get("stribeck_rate", f.stribeck_rate, true)?,
+            smoothing: self.get("smoothing", f.smoothing, true)?,
+            d: self.get("d", Some(f.d.unwrap_or(0.0)), false)?,
+        })
+    }
+}
+
 /// The friction laws of a joint's `friction` table; viscous friction with d = 0 gives none.
 pub(crate) fn friction_laws(
     check: &Check,
     key: &str,
     f: &FrictionSpec,
 ) -> Result<Vec<FrictionLaw>, ScenarioError> {
-    const KNOWN: &str = "viscous, coulomb, stribeck, or a sum like coulomb+viscous";
-    let mut used = Vec::new();
-    let mut get = |name: &str, value: Option<f64>, law: &str| -> Result<f64, ScenarioError> {
-        used.push(name.to_string());
-        value.ok_or_else(|| {
-            check.err(
-                format!("{key}.{name}"),
-                format!("missing: the `{law}` law needs `{name}`"),
-            )
-        })
+    let names: Vec<&str> = f.law.split('+').map(str::trim).collect();
+    let mut keys = LawKeys {
+        check,
+        key,
+        law: "",
+        used: Vec::new(),
     };
     let mut laws = Vec::new();
-    let names: Vec<&str> = f.law.split('+').map(str::trim).collect();
     for law in &names {
-        match *law {
-            "viscous" => {
-                let d = check.non_negative(&format!("{key}.d"), get("d", f.d, law)?)?;
-                if d > 0.0 {
-                    laws.push(FrictionLaw::Viscous { d });
-                }
-            }
-            "coulomb" => {
-                let coulomb = check
-                    .non_negative(&format!("{key}.coulomb"), get("coulomb", f.coulomb, law)?)?;
-                let smoothing = check.positive(
-                    &format!("{key}.smoothing"),
-                    get("smoothing", f.smoothing, law)?,
-                )?;
-                laws.push(FrictionLaw::Coulomb { coulomb, smoothing });
-            }
-            "stribeck" => {
-                let coulomb = check
-                    .non_negative(&format!("{key}.coulomb"), get("coulomb", f.coulomb, law)?)?;
-                let static_peak = check.non_negative(
-                    &format!("{key}.static_peak"),
-                    get("static_peak", f.static_peak, law)?,
-                )?;
-                if static_peak < coulomb {
-                    return Err(check.err(
-                        format!("{key}.static_peak"),
-                        format!("the static peak {static_peak} must not be below the Coulomb level {coulomb}"),
-                    ));
-                }
-                let stribeck_rate = check.positive(
-                    &format!("{key}.stribeck_rate"),
-                    get("stribeck_rate", f.stribeck_rate, law)?,
-                )?;
-                let smoothing = check.positive(
-                    &format!("{key}.smoothing"),
-                    get("smoothing", f.smoothing, law)?,
-                )?;
-                let d = check.non_negative(
-                    &format!("{key}.d"),
-                    get("d", Some(f.d.unwrap_or(0.0)), law)?,
-                )?;
-                laws.push(FrictionLaw::Stribeck {
-                    coulomb,
-                    static_peak,
-                    stribeck_rate,
-                    d,
-                    smoothing,
-                });
-            }
-            other => {
-                return Err(check.err(
-                    format!("{key}.law"),
-                    format!("unknown friction law `{other}` (known: {KNOWN})"),
-                ));
-            }
-        }
+        keys.law = law;
+        laws.extend(keys.law(f)?);
     }
+    let used = keys.used;
     if names.iter().filter(|n| **n == "viscous").count() > 1
         || (names.contains(&"viscous") && names.contains(&"stribeck"))
     {
@@ -169,7 +186,7 @@ pub(crate) fn friction_laws(
         ("stribeck_rate", f.stribeck_rate.is_some()),
         ("smoothing", f.smoothing.is_some()),
     ] {
-        if given && !used.iter().any(|u| u == name) {
+        if given && !used.contains(&name) {
             return Err(check.err(
                 format!("{key}.{name}"),
                 format!("not used by the law `{}`", f.law),

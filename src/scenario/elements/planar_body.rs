@@ -69,16 +69,12 @@ pub(crate) fn declare(b: &BodySpec, cx: &mut Context) -> Result<(), ScenarioErro
             ));
         }
     };
-    let body = PlanarBody {
+    cx.add_planar(PlanarBody {
         name: b.name.clone(),
         offset: cx.sys.dim(),
         mass,
         euler,
-    };
-    cx.sys
-        .add_coordinates(&body.masses(), body.coordinate_names());
-    cx.add_body(&b.name, BodyRef::Planar(cx.mech.bodies.len()));
-    cx.mech.bodies.push(body);
+    });
     Ok(())
 }
 

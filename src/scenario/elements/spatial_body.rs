@@ -5,7 +5,6 @@ use nalgebra::{Rotation3, Vector3};
 use serde::Deserialize;
 
 use crate::model::bodies::spatial::{Orthonormality, SpatialBody, SpatialPose, euler_from_inertia};
-use crate::model::mechanism::BodyRef;
 use crate::scenario::context::Context;
 use crate::scenario::error::ScenarioError;
 
@@ -92,17 +91,13 @@ pub(crate) fn declare(b: &SpatialBodySpec, cx: &mut Context) -> Result<(), Scena
             ));
         }
     };
-    let body = SpatialBody {
+    cx.add_spatial(SpatialBody {
         name: b.name.clone(),
         offset: cx.sys.dim(),
         mass,
         euler,
         orthonormality,
-    };
-    cx.sys
-        .add_coordinates(&body.masses(), body.coordinate_names());
-    cx.add_body(&b.name, BodyRef::Spatial(cx.mech.spatial.len()));
-    cx.mech.spatial.push(body);
+    });
     Ok(())
 }
 

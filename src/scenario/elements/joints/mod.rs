@@ -17,14 +17,16 @@ use crate::math::quadratic::Quadratic;
 use crate::model::bodies::planar::PlanarPose;
 use crate::model::mechanism::{BodyRef, CoordinateKind, JointRecord};
 use crate::scenario::context::Context;
+use crate::scenario::elements::friction::{FrictionSpec, JointLoads};
 use crate::scenario::error::ScenarioError;
 use crate::scenario::locate::suggest_field;
 
 /// A joint type's own keys and how it builds.
 pub(crate) trait JointKind {
-    /// The relative coordinate the joint adds (angle or slide), if any.
+    /// The relative coordinate of the joint type (angle or slide), if it has one.
     fn coordinate(&self) -> Option<CoordinateKind>;
-    /// Checks the type's own keys (before any body is placed).
+    /// Checks the type's own keys (before any body is placed); the joint's coordinate is
+    /// declared already (`None` with `augmented = false`).
     fn check(&self, joint: &Joint, cx: &Context) -> Result<(), ScenarioError>;
     /// The child's initial pose from the parent's, when the joint gives an initial value
     /// (planar joints).
@@ -78,6 +80,34 @@ const COMMON_KEYS: [&str; 6] = [
     "child_point",
 ];
 
+/// The keys of a joint's relative coordinate, the same for every joint type that has one
+/// (`torque` on an angle, `force` on a slide).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CoordinateSpec {
+    /// Add the coordinate (default true).
+    augmented: Option<bool>,
+    /// Friction on it.
+    friction: Option<FrictionSpec>,
+    /// A constant prescribed torque (on an angle) \[N m\].
+    torque: Option<f64>,
+    /// A constant prescribed force (on a slide) \[N\].
+    force: Option<f64>,
+}
+
+const COORDINATE_KEYS: [&str; 4] = ["augmented", "friction", "torque", "force"];
+
+/// Moves the `keys` of `table` into a table of their own.
+fn take_keys(table: &mut toml::Table, keys: &[&str]) -> toml::Table {
+    let mut taken = toml::Table::new();
+    for k in keys {
+        if let Some(v) = table.remove(*k) {
+            taken.insert(k.to_string(), v);
+        }
+    }
+    taken
+}
+
 /// A joint with its bodies resolved, its type, and its coordinate once declared.
 pub(crate) struct Joint {
     pub name: String,
@@ -89,10 +119,23 @@ pub(crate) struct Joint {
     pub child_point: Vec<f64>,
     /// Index of the joint's coordinate in q.
     pub coordinate: Option<usize>,
+    loads: CoordinateSpec,
     kind: Box<dyn JointKind>,
 }
 
 impl Joint {
+    /// Refuses keys that only make sense with the joint's coordinate when it has none.
+    pub fn needs_coordinate(
+        &self,
+        cx: &Context,
+        present: &[(&str, bool)],
+    ) -> Result<(), ScenarioError> {
+        match self.coordinate {
+            Some(_) => Ok(()),
+            None => cx.check.needs_coordinate(&|k| self.key(k), present),
+        }
+    }
+
     /// The key `group[name].k`.
     pub fn key(&self, k: &str) -> String {
         format!("{}[{}].{k}", self.group, self.name)
@@ -131,7 +174,7 @@ fn parse_joint(
     index: usize,
     spatial: bool,
     cx: &Context,
-) -> Result<(JointEnds, Box<dyn JointKind>), ScenarioError> {
+) -> Result<(JointEnds, Box<dyn JointKind>, CoordinateSpec), ScenarioError> {
     let group = if spatial { "spatial_joints" } else { "joints" };
     let name = match table.get("name").and_then(|n| n.as_str()) {
         Some(n) => n.to_string(),
@@ -153,15 +196,10 @@ fn parse_joint(
             suggest_field(&listed).trim_end().to_string(),
         )
     };
-    let mut common = toml::Table::new();
-    for k in COMMON_KEYS {
-        if let Some(v) = table.remove(k) {
-            common.insert(k.to_string(), v);
-        }
-    }
-    let ends: JointEnds = toml::Value::Table(common)
+    let ends: JointEnds = toml::Value::Table(take_keys(&mut table, &COMMON_KEYS))
         .try_into()
         .map_err(|e| fail(e, &[]))?;
+    let coordinate_keys = take_keys(&mut table, &COORDINATE_KEYS);
     let types = if spatial { SPATIAL } else { PLANAR };
     let kind = ends
         .kind
@@ -179,8 +217,24 @@ fn parse_joint(
             format!("unknown {what} `{kind}` (known: {})", known.join(", ")),
         ));
     };
-    let kind = parse(table).map_err(|e| fail(e, &COMMON_KEYS))?;
-    Ok((ends, kind))
+    let known: Vec<&str> = COMMON_KEYS
+        .iter()
+        .chain(&COORDINATE_KEYS)
+        .copied()
+        .collect();
+    let kind = parse(table).map_err(|e| fail(e, &known))?;
+    let loads: CoordinateSpec = toml::Value::Table(coordinate_keys.clone())
+        .try_into()
+        .map_err(|e| fail(e, &known))?;
+    if kind.coordinate().is_none()
+        && let Some(k) = coordinate_keys.keys().next()
+    {
+        return Err(cx.err(
+            format!("{group}[{name}].{k}"),
+            "this joint type has no coordinate (no angle, no slide) to carry it",
+        ));
+    }
+    Ok((ends, kind, loads))
 }
 
 /// Phase 1: every joint's bodies resolved, its own keys checked, and its coordinate added
@@ -196,7 +250,7 @@ pub(crate) fn declare(
         .map(|t| (t, false))
         .chain(spatial.iter().map(|t| (t, true)));
     for (index, (table, is_spatial)) in tagged.enumerate() {
-        let (ends, kind) = parse_joint(table.clone(), index, is_spatial, cx)?;
+        let (ends, kind, loads) = parse_joint(table.clone(), index, is_spatial, cx)?;
         let group = if is_spatial {
             "spatial_joints"
         } else {
@@ -235,15 +289,13 @@ pub(crate) fn declare(
             parent,
             child,
             coordinate: None,
+            loads,
             kind,
         };
         joint.parent_point(cx)?;
         joint.child_point(cx)?;
+        joint.declare_coordinate(cx)?;
         joint.kind.check(&joint, cx)?;
-        joint.coordinate = joint
-            .kind
-            .coordinate()
-            .map(|k| cx.add_joint_coordinate(&joint.name, k));
         cx.mech.joints.push(JointRecord {
             name: joint.name.clone(),
             parent,
@@ -297,8 +349,60 @@ pub(crate) fn place(joints: &[Joint], cx: &mut Context) {
 pub(crate) fn assemble(joints: &[Joint], cx: &mut Context) -> Result<(), ScenarioError> {
     for j in joints {
         j.kind.assemble(j, cx)?;
+        j.add_loads(cx)?;
     }
     Ok(())
+}
+
+impl Joint {
+    /// Adds the joint's coordinate unless `augmented = false`, whose coordinate keys are then
+    /// refused; the load key fits the coordinate (`torque` on an angle, `force` on a slide).
+    fn declare_coordinate(&mut self, cx: &mut Context) -> Result<(), ScenarioError> {
+        let Some(kind) = self.kind.coordinate() else {
+            return Ok(());
+        };
+        let l = &self.loads;
+        // On a slide `torque` is taken for the force too (written so before `force` existed).
+        let wrong = match kind {
+            CoordinateKind::Angle => l.force.is_some(),
+            CoordinateKind::Slide => l.force.is_some() && l.torque.is_some(),
+        };
+        if wrong {
+            return Err(cx.err(
+                self.key("force"),
+                format!(
+                    "give the {} on the joint's coordinate once, as `{}`",
+                    kind.load(),
+                    kind.load()
+                ),
+            ));
+        }
+        if l.augmented.unwrap_or(true) {
+            self.coordinate = Some(cx.add_joint_coordinate(&self.name, kind));
+            return Ok(());
+        }
+        let present = [
+            ("friction", l.friction.is_some()),
+            (kind.load(), l.torque.or(l.force).is_some()),
+        ];
+        cx.check.needs_coordinate(&|k| self.key(k), &present)
+    }
+
+    /// Friction and the prescribed load on the joint's coordinate.
+    fn add_loads(&self, cx: &mut Context) -> Result<(), ScenarioError> {
+        let (Some(c), Some(kind)) = (self.coordinate, self.kind.coordinate()) else {
+            return Ok(());
+        };
+        let loads = JointLoads {
+            friction: self.loads.friction.as_ref(),
+            load: self
+                .loads
+                .torque
+                .or(self.loads.force)
+                .map(|v| (kind.load(), v)),
+        };
+        loads.add(cx, &|k| self.key(k), &self.name, c, kind)
+    }
 }
 
 /// Whether a given angle is the geometric one up to whole turns.

@@ -8,19 +8,13 @@
 use nalgebra::{Rotation2, Vector2};
 use serde::Deserialize;
 
-use super::spatial_prismatic::initial_slide;
+use super::spatial_prismatic::add_prismatic;
 use super::{Joint, JointKind};
 use crate::math::quadratic::Quadratic;
 use crate::model::bodies::planar::PlanarPose;
-use crate::model::joints::prismatic::prismatic;
 use crate::model::mechanism::{BodyRef, CoordinateKind};
 use crate::scenario::context::Context;
-use crate::scenario::elements::friction::{FrictionSpec, JointLoads};
 use crate::scenario::error::ScenarioError;
-
-fn yes() -> bool {
-    true
-}
 
 /// The keys of a planar prismatic joint beyond its bodies and points.
 #[derive(Debug, Clone, Deserialize)]
@@ -28,17 +22,10 @@ fn yes() -> bool {
 pub(crate) struct Prismatic {
     /// The sliding direction, body-fixed on the parent (world on the ground).
     axis: [f64; 2],
-    /// Add the slide s as a coordinate (default true).
-    #[serde(default = "yes")]
-    augmented: bool,
     /// Initial s \[m\]; places the child (turned as the parent), or must match its pose.
     slide: Option<f64>,
     /// Initial ṡ \[m/s\].
     rate: Option<f64>,
-    /// Friction on s.
-    friction: Option<FrictionSpec>,
-    /// A constant prescribed force on s \[N\].
-    force: Option<f64>,
 }
 
 impl Prismatic {
@@ -54,7 +41,7 @@ fn omega_cross(omega: f64, r: Vector2<f64>) -> Vector2<f64> {
 
 impl JointKind for Prismatic {
     fn coordinate(&self) -> Option<CoordinateKind> {
-        self.augmented.then_some(CoordinateKind::Slide)
+        Some(CoordinateKind::Slide)
     }
 
     fn check(&self, j: &Joint, cx: &Context) -> Result<(), ScenarioError> {
@@ -68,14 +55,9 @@ impl JointKind for Prismatic {
                 check.finite(&j.key(k), x)?;
             }
         }
-        if self.augmented {
-            return Ok(());
-        }
-        check.needs_coordinate(
-            &|k| j.key(k),
+        j.needs_coordinate(
+            cx,
             &[
-                ("friction", self.friction.is_some()),
-                ("force", self.force.is_some()),
                 ("slide", self.slide.is_some()),
                 ("rate", self.rate.is_some()),
             ],
@@ -127,30 +109,11 @@ impl JointKind for Prismatic {
         let wb = j.child_vector(cx, &[local(2), local(4)]);
         let d1 = j.parent_vector(cx, &[1.0, 0.0]);
         let c = Quadratic::dot(&d1, &wb).value(&cx.q0);
-        if let Some(s) = j.coordinate {
-            let offset: Vec<Quadratic> = pb
-                .iter()
-                .zip(&pa)
-                .map(|(x, y)| x.clone().plus(&y.clone().scaled(-1.0)))
-                .collect();
-            initial_slide(cx, s, &Quadratic::dot(&offset, &axis_a));
-            self.check_initial(j, cx, s)?;
-            let loads = JointLoads {
-                friction: self.friction.as_ref(),
-                load: self.force.map(|f| ("force", f)),
-            };
-            loads.add(cx, &|k| j.key(k), &j.name, s, CoordinateKind::Slide)?;
+        add_prismatic(j, cx, (&pa, &pb), (&axis_a, &[&normal_a]), &[(d1, wb, c)]);
+        match j.coordinate {
+            Some(s) => self.check_initial(j, cx, s),
+            None => Ok(()),
         }
-        cx.sys.constraints.push(Box::new(prismatic(
-            &j.name,
-            &pa,
-            &pb,
-            &axis_a,
-            &[&normal_a],
-            &[(d1, wb, c)],
-            j.coordinate,
-        )));
-        Ok(())
     }
 }
 

@@ -11,20 +11,12 @@ use crate::model::joints::angle::AugmentedAngle;
 use crate::model::joints::revolute::revolute;
 use crate::model::mechanism::{BodyRef, CoordinateKind};
 use crate::scenario::context::Context;
-use crate::scenario::elements::friction::{FrictionSpec, JointLoads};
 use crate::scenario::error::ScenarioError;
-
-fn yes() -> bool {
-    true
-}
 
 /// The keys of a planar revolute joint beyond its bodies and points.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct Revolute {
-    /// Add the joint angle Θ as a coordinate (default true).
-    #[serde(default = "yes")]
-    augmented: bool,
     /// The vector on the parent (world on the ground) from which Θ is measured (default d1).
     parent_reference: Option<[f64; 2]>,
     /// The vector on the child to which Θ is measured (default d1).
@@ -35,10 +27,6 @@ pub(crate) struct Revolute {
     angle_deg: Option<f64>,
     /// Initial Θ̇ \[rad/s\].
     rate: Option<f64>,
-    /// Friction on Θ.
-    friction: Option<FrictionSpec>,
-    /// A constant prescribed torque on Θ \[N m\].
-    torque: Option<f64>,
 }
 
 const X: [f64; 2] = [1.0, 0.0];
@@ -60,7 +48,7 @@ impl Revolute {
 
 impl JointKind for Revolute {
     fn coordinate(&self) -> Option<CoordinateKind> {
-        self.augmented.then_some(CoordinateKind::Angle)
+        Some(CoordinateKind::Angle)
     }
 
     fn check(&self, j: &Joint, cx: &Context) -> Result<(), ScenarioError> {
@@ -80,17 +68,9 @@ impl JointKind for Revolute {
         if let Some(r) = self.rate {
             check.finite(&j.key("rate"), r)?;
         }
-        if self.augmented {
-            return Ok(());
-        }
-        check.needs_coordinate(
-            &|k| j.key(k),
-            &[
-                ("friction", self.friction.is_some()),
-                ("torque", self.torque.is_some()),
-                ("angle", angle.is_some()),
-                ("rate", self.rate.is_some()),
-            ],
+        j.needs_coordinate(
+            cx,
+            &[("angle", angle.is_some()), ("rate", self.rate.is_some())],
         )
     }
 
@@ -155,10 +135,6 @@ impl JointKind for Revolute {
         }
         cx.v0[theta] = rate;
         cx.sys.constraints.push(Box::new(constraint));
-        let loads = JointLoads {
-            friction: self.friction.as_ref(),
-            load: self.torque.map(|t| ("torque", t)),
-        };
-        loads.add(cx, &|k| j.key(k), &j.name, theta, CoordinateKind::Angle)
+        Ok(())
     }
 }

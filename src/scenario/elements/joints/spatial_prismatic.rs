@@ -9,14 +9,10 @@ use super::spatial_revolute::{perpendicular, unit_axis};
 use super::{Joint, JointKind};
 use crate::math::quadratic::Quadratic;
 use crate::model::joints::prismatic::prismatic;
+use crate::model::joints::spatial::difference;
 use crate::model::mechanism::CoordinateKind;
 use crate::scenario::context::Context;
-use crate::scenario::elements::friction::{FrictionSpec, JointLoads};
 use crate::scenario::error::ScenarioError;
-
-fn yes() -> bool {
-    true
-}
 
 /// The keys of a spatial prismatic joint beyond its bodies and points.
 #[derive(Debug, Clone, Deserialize)]
@@ -24,14 +20,6 @@ fn yes() -> bool {
 pub(crate) struct Prismatic {
     /// The sliding axis, body-fixed on the parent (world on the ground).
     parent_axis: Option<[f64; 3]>,
-    /// Add the slide s as a coordinate (default true).
-    #[serde(default = "yes")]
-    augmented: bool,
-    /// Friction on s.
-    friction: Option<FrictionSpec>,
-    /// A constant prescribed force on s \[N\].
-    #[serde(alias = "force")]
-    torque: Option<f64>,
 }
 
 impl Prismatic {
@@ -41,31 +29,40 @@ impl Prismatic {
     }
 }
 
-/// Sets the slide coordinate `s` to the value and rate of `along` at the initial state.
-pub(crate) fn initial_slide(cx: &mut Context, s: usize, along: &Quadratic) {
-    cx.q0[s] = along.value(&cx.q0);
-    let mut g = vec![0.0; s + 1];
-    along.add_gradient(&cx.q0[..=s], 1.0, &mut g);
-    cx.v0[s] = g.iter().zip(&cx.v0).map(|(a, b)| a * b).sum();
+/// The prismatic constraint of `j` between its points `pa` and `pb` (plane or space), with
+/// its slide's initial value and rate, s = (x_B − x_A)·n_A, when it has one.
+pub(crate) fn add_prismatic(
+    j: &Joint,
+    cx: &mut Context,
+    (pa, pb): (&[Quadratic], &[Quadratic]),
+    (axis_a, normals_a): (&[Quadratic], &[&[Quadratic]]),
+    orientation: &[(Vec<Quadratic>, Vec<Quadratic>, f64)],
+) {
+    if let Some(s) = j.coordinate {
+        let along = Quadratic::dot(&difference(pb, pa), axis_a);
+        cx.q0[s] = along.value(&cx.q0);
+        let mut g = vec![0.0; s + 1];
+        along.add_gradient(&cx.q0[..=s], 1.0, &mut g);
+        cx.v0[s] = g.iter().zip(&cx.v0).map(|(a, b)| a * b).sum();
+    }
+    cx.sys.constraints.push(Box::new(prismatic(
+        &j.name,
+        pa,
+        pb,
+        axis_a,
+        normals_a,
+        orientation,
+        j.coordinate,
+    )));
 }
 
 impl JointKind for Prismatic {
     fn coordinate(&self) -> Option<CoordinateKind> {
-        self.augmented.then_some(CoordinateKind::Slide)
+        Some(CoordinateKind::Slide)
     }
 
     fn check(&self, j: &Joint, cx: &Context) -> Result<(), ScenarioError> {
-        self.axis(j, cx)?;
-        if self.augmented {
-            return Ok(());
-        }
-        cx.check.needs_coordinate(
-            &|k| j.key(k),
-            &[
-                ("friction", self.friction.is_some()),
-                ("torque", self.torque.is_some()),
-            ],
-        )
+        self.axis(j, cx).map(|_| ())
     }
 
     fn assemble(&self, j: &Joint, cx: &mut Context) -> Result<(), ScenarioError> {
@@ -88,28 +85,7 @@ impl JointKind for Prismatic {
                 (da, db, c)
             })
             .collect();
-        if let Some(s) = j.coordinate {
-            let offset: Vec<Quadratic> = pb
-                .iter()
-                .zip(&pa)
-                .map(|(x, y)| x.clone().plus(&y.clone().scaled(-1.0)))
-                .collect();
-            initial_slide(cx, s, &Quadratic::dot(&offset, &axis_a));
-            let loads = JointLoads {
-                friction: self.friction.as_ref(),
-                load: self.torque.map(|t| ("torque", t)),
-            };
-            loads.add(cx, &|k| j.key(k), &j.name, s, CoordinateKind::Slide)?;
-        }
-        cx.sys.constraints.push(Box::new(prismatic(
-            &j.name,
-            &pa,
-            &pb,
-            &axis_a,
-            &[&n1, &n2],
-            &orientation,
-            j.coordinate,
-        )));
+        add_prismatic(j, cx, (&pa, &pb), (&axis_a, &[&n1, &n2]), &orientation);
         Ok(())
     }
 }

@@ -14,12 +14,7 @@ use crate::model::joints::angle::AugmentedAngle;
 use crate::model::joints::spatial::revolute_axis;
 use crate::model::mechanism::CoordinateKind;
 use crate::scenario::context::Context;
-use crate::scenario::elements::friction::{FrictionSpec, JointLoads};
 use crate::scenario::error::ScenarioError;
-
-fn yes() -> bool {
-    true
-}
 
 /// The keys of a spatial revolute joint beyond its bodies and points.
 #[derive(Debug, Clone, Deserialize)]
@@ -29,19 +24,12 @@ pub(crate) struct Revolute {
     parent_axis: Option<[f64; 3]>,
     /// The axis, body-fixed on the child.
     child_axis: Option<[f64; 3]>,
-    /// Add the joint angle Θ about the axis as a coordinate (default true).
-    #[serde(default = "yes")]
-    augmented: bool,
     /// Vector perpendicular to the axis on the parent from which Θ is measured.
     parent_reference: Option<[f64; 3]>,
     /// Vector perpendicular to the axis on the child to which Θ is measured.
     child_reference: Option<[f64; 3]>,
     /// The initial Θ \[rad\], to pick its branch (it must match the poses).
     angle: Option<f64>,
-    /// Friction on Θ.
-    friction: Option<FrictionSpec>,
-    /// A constant prescribed torque on Θ \[N m\].
-    torque: Option<f64>,
 }
 
 /// A unit vector perpendicular to `n` (unit): n × x, or n × y when n is near x.
@@ -145,11 +133,6 @@ impl Revolute {
         constraint.jacobian(&cx.q0[..=theta], &mut g);
         let gv: f64 = (0..theta).map(|k| g.get(0, k) * cx.v0[k]).sum();
         cx.v0[theta] = -gv / g.get(0, theta);
-        let loads = JointLoads {
-            friction: self.friction.as_ref(),
-            load: self.torque.map(|t| ("torque", t)),
-        };
-        loads.add(cx, &|k| j.key(k), &j.name, theta, CoordinateKind::Angle)?;
         cx.sys.constraints.push(Box::new(constraint));
         Ok(())
     }
@@ -157,22 +140,12 @@ impl Revolute {
 
 impl JointKind for Revolute {
     fn coordinate(&self) -> Option<CoordinateKind> {
-        self.augmented.then_some(CoordinateKind::Angle)
+        Some(CoordinateKind::Angle)
     }
 
     fn check(&self, j: &Joint, cx: &Context) -> Result<(), ScenarioError> {
         self.axes(j, cx)?;
-        if self.augmented {
-            return Ok(());
-        }
-        cx.check.needs_coordinate(
-            &|k| j.key(k),
-            &[
-                ("friction", self.friction.is_some()),
-                ("torque", self.torque.is_some()),
-                ("angle", self.angle.is_some()),
-            ],
-        )
+        j.needs_coordinate(cx, &[("angle", self.angle.is_some())])
     }
 
     fn assemble(&self, j: &Joint, cx: &mut Context) -> Result<(), ScenarioError> {
