@@ -66,6 +66,12 @@ impl Completed {
         let known: Vec<(f64, f64)> = series.iter().flatten().copied().collect();
         let max_growth = known.iter().map(|x| x.0).fold(f64::NEG_INFINITY, f64::max);
         let min_coupling = known.iter().map(|x| x.1).fold(f64::INFINITY, f64::min);
+        let sys = &self.scenario.mechanism.system;
+        if sys.servo_count() + sys.constraint_count() >= sys.dim() {
+            return Some(format!(
+                "internal   none: the servo constraints prescribe the whole motion; coupling down to {min_coupling:.3e}"
+            ));
+        }
         let word = |g: f64| {
             if g * self.scenario.grid.dt > 1e-6 {
                 "unstable"
