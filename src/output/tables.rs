@@ -42,9 +42,67 @@ impl Table {
     }
 }
 
-/// `states.csv`: t, every augmented angle, every body's centre of mass, every particle, and
-/// for every servo its target s(t) and the error |y(q) − s(t)|.
-pub fn states_table(mech: &Mechanism, servos: &[Box<dyn Servo>], traj: &Trajectory) -> Table {
+/// The columns of `states.csv` in their order, as (columns, meaning): the list that
+/// [`states_table`] follows and that the documentation (README, `servodyn run --help`) is
+/// made from ([`states_columns_markdown`], [`states_columns_text`]).
+pub const STATES_COLUMNS: [(&str, &str); 7] = [
+    ("`t`", "time [s]"),
+    (
+        "one per joint coordinate (augmented angle or prismatic slide), named by the joint",
+        "Θ [rad] or s [m]",
+    ),
+    (
+        "`BODY.x`, `BODY.y` for every planar body",
+        "centre of mass [m]",
+    ),
+    (
+        "`PARTICLE.x` (`.y`, `.z`) for every particle",
+        "position [m]",
+    ),
+    (
+        "`BODY.x`, `.y`, `.z`, `BODY.d3x`, `.d3y`, `.d3z` for every spatial body",
+        "centre of mass [m] and the third director (unit)",
+    ),
+    (
+        "`SERVO.target_x`, `SERVO.target_y` (`SERVO.target_z` in space; `SERVO.target` on a joint coordinate), `SERVO.error` for every servo",
+        "the path s(t_n) and the distance |y − s| (m; rad on a joint angle)",
+    ),
+    (
+        "`internal_growth`, `coupling` (servo runs up to 400 unknowns)",
+        "growth rate of the internal dynamics at t_n [1/s] and the relative smallest singular value of the servo/actuator coupling",
+    ),
+];
+
+/// [`STATES_COLUMNS`] as a Markdown table.
+pub fn states_columns_markdown() -> String {
+    let mut out = String::from("| column | meaning |\n|---|---|\n");
+    for (columns, meaning) in STATES_COLUMNS {
+        out.push_str(&format!(
+            "| {columns} | {} |\n",
+            meaning.replace('|', "\\|")
+        ));
+    }
+    out
+}
+
+/// [`STATES_COLUMNS`] as plain text, one line each.
+pub fn states_columns_text() -> String {
+    STATES_COLUMNS
+        .iter()
+        .map(|(columns, meaning)| format!("  {}: {meaning}\n", columns.replace('`', "")))
+        .collect()
+}
+
+/// `states.csv` ([`STATES_COLUMNS`]): t, every joint coordinate, every body's centre of mass
+/// (and a spatial body's third director), every particle, for every servo its target s(t)
+/// and the error |y(q) − s(t)|, and the internal-dynamics series (growth rate, coupling) when
+/// given.
+pub fn states_table(
+    mech: &Mechanism,
+    servos: &[Box<dyn Servo>],
+    traj: &Trajectory,
+    internal: Option<&[Option<(f64, f64)>]>,
+) -> Table {
     let mut header = vec!["t".to_string()];
     header.extend(mech.state_columns());
     for s in servos {
@@ -69,7 +127,17 @@ pub fn states_table(mech: &Mechanism, servos: &[Box<dyn Servo>], traj: &Trajecto
             row
         })
         .collect();
-    Table { header, rows }
+    let mut table = Table { header, rows };
+    if let Some(series) = internal {
+        table
+            .header
+            .extend(["internal_growth".to_string(), "coupling".to_string()]);
+        for (row, value) in table.rows.iter_mut().zip(series) {
+            let (g, c) = value.unwrap_or((f64::NAN, f64::NAN));
+            row.extend([g, c]);
+        }
+    }
+    table
 }
 
 /// `torques.csv`: t = t_{n+1/2} and one column per actuator, the torque of step n; with

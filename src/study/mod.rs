@@ -129,16 +129,7 @@ impl Completed {
         internal: Option<&[Option<(f64, f64)>]>,
     ) -> Result<Vec<(String, Vec<u8>)>, Failure> {
         let m = &self.scenario.mechanism;
-        let mut states = states_table(m, &m.system.servos, &self.trajectory);
-        if let Some(series) = internal {
-            states
-                .header
-                .extend(["internal_growth".to_string(), "coupling".to_string()]);
-            for (row, value) in states.rows.iter_mut().zip(series) {
-                let (g, c) = value.unwrap_or((f64::NAN, f64::NAN));
-                row.extend([g, c]);
-            }
-        }
+        let states = states_table(m, &m.system.servos, &self.trajectory, internal);
         let mut tables = vec![
             ("states.csv", states),
             ("energy.csv", energy_table(&self.trajectory)),

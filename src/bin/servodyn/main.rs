@@ -53,26 +53,32 @@ struct Cli {
     quiet: bool,
 }
 
-#[derive(Subcommand)]
-enum Command {
-    /// Simulate a scenario; with servo constraints, compute the actuator torques.
-    #[command(long_about = "Simulate a scenario and write, in DIR:\n\
-- states.csv: t, every augmented joint angle [rad] or prismatic slide [m], every body's centre \
-of mass [m] (spatial bodies also their axis d3: NAME.d3x, .d3y, .d3z), every particle \
-coordinate [m], and for every servo its target (NAME.target_x, NAME.target_y, in space also \
-NAME.target_z) and its error NAME.error = |y - s| [m];\n\
+/// The long help of `run`; the states.csv columns come from the list the files follow.
+fn run_about() -> String {
+    format!(
+        "Simulate a scenario and write, in DIR:\n\
+- states.csv, one row per time t_n:\n{}\
 - energy.csv: t, kinetic, potential, hamiltonian, dissipated (accumulated), input_work \
 (accumulated), residual (of the step ending at t) [J];\n\
-- torques.csv (servo scenarios): t = the step mid-point t_{n+1/2}, one column per actuator \
-[N m]; the torque of a step is constant over the step.\n\n\
+- torques.csv (servo scenarios): t = the step mid-point t_{{n+1/2}}, one column per actuator \
+[N m on a joint angle, N on a slide]; the torque of a step is constant over the step.\n\n\
 Prints a summary: Newton iterations, energy residual, constraint and servo errors, peak and RMS \
-torque per actuator, input work, dissipated energy, final joint angles. Every file is written \
-through a temporary file that is renamed into place. A run that fails part-way writes its \
-results up to the failure and PARTIAL.txt with the error, and exits with code 4.\n\n\
+torque per actuator, input work, dissipated energy, final joint coordinates (angles in rad and \
+degrees, slides in m). Every file is written through a temporary file that is renamed into \
+place. A run that fails part-way writes its results up to the failure and PARTIAL.txt with the \
+error, and exits with code 4.\n\n\
 Torque limits (scenario key `limit` of an actuator, or --torque-limit): each step keeps the \
 mechanism's equations exact and the torques within their limits, and follows the servo path as \
 closely as the limits allow (least squares, weighted by the servo's `weight`). torques.csv then \
-gains NAME.saturated columns (1 at a limit) and the summary the time spent at a limit.")]
+gains NAME.saturated columns (1 at a limit) and the summary the time spent at a limit.",
+        servodyn::output::tables::states_columns_text()
+    )
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate a scenario; with servo constraints, compute the actuator torques.
+    #[command(long_about = run_about())]
     Run {
         /// The scenario file (TOML).
         scenario: PathBuf,
@@ -112,7 +118,8 @@ A key may start with an entry's name (joint3.friction.d for joints.joint3.fricti
     Compare {
         /// The scenario file (TOML).
         scenario: PathBuf,
-        /// Friction coefficients d [N m s/rad] for every augmented joint, comma separated.
+        /// Viscous friction d on every joint coordinate, comma separated: N m s/rad on joint
+        /// angles, N s/m on slides.
         #[arg(long, value_delimiter = ',', value_name = "D,D,...")]
         damping: Vec<f64>,
         /// Sweep a scenario key over values (TOML values, comma separated). Repeatable.

@@ -32,7 +32,10 @@ pub fn replay(
     let r = replay_scenario(&mut scn, table)?;
     let m = &scn.mechanism;
     let files = render(vec![
-        ("states.csv", states_table(m, &r.servos, &r.trajectory)),
+        (
+            "states.csv",
+            states_table(m, &r.servos, &r.trajectory, None),
+        ),
         ("energy.csv", energy_table(&r.trajectory)),
     ])?;
     write(out, &files)?;
