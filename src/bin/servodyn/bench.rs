@@ -5,11 +5,11 @@ use std::path::PathBuf;
 use servodyn::math::linalg::SolverKind;
 use servodyn::study::Failure;
 
-/// Runs the chain cases and the servo case, each in a child process (so that its peak memory
+/// Runs the chain cases and the servo cases, each in a child process (so that its peak memory
 /// is its own), and prints their rows.
 pub fn bench(
     sizes: Vec<usize>,
-    servo: PathBuf,
+    servo: Vec<PathBuf>,
     solver: String,
     one: Option<usize>,
     one_servo: bool,
@@ -20,7 +20,8 @@ pub fn bench(
         ))
     })?;
     if one.is_some() || one_servo {
-        let line = servodyn::bench::one_case(one, one_servo.then_some(servo.as_path()), kind)?;
+        let file = servo.first().filter(|_| one_servo).map(PathBuf::as_path);
+        let line = servodyn::bench::one_case(one, file, kind)?;
         println!("{line}");
         return Ok(());
     }
@@ -34,11 +35,13 @@ pub fn bench(
         .iter()
         .map(|n| vec!["--one".to_string(), n.to_string()])
         .collect();
-    cases.push(vec![
-        "--one-servo".to_string(),
-        "--servo".to_string(),
-        servo.display().to_string(),
-    ]);
+    cases.extend(servo.iter().map(|file| {
+        vec![
+            "--one-servo".to_string(),
+            "--servo".to_string(),
+            file.display().to_string(),
+        ]
+    }));
     for args in cases {
         let out = std::process::Command::new(&exe)
             .arg("bench")

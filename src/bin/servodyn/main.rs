@@ -187,16 +187,16 @@ percussion). Ends with a verdict: stable, marginal or unstable."
 step, Newton iterations per step, the factorisation used, and the peak memory of the case.\n\n\
 The chain: N uniform bars (1 m, 1 kg) joined at their ends, hinged to the ground at the \
 origin, under gravity, without friction; at rest, straight, at 45° from the downward vertical; \
-1000 steps of Δt = 1e-3 s. Each case runs in its own process. The servo case is the scenario \
-given with --servo (default trajectories/three_bar.toml)."
+1000 steps of Δt = 1e-3 s. Each case runs in its own process. Each --servo FILE adds the servo \
+problem of that scenario as a case, e.g. --servo trajectories/three_bar.toml."
     )]
     Bench {
         /// Chain sizes N, comma separated.
         #[arg(long, value_delimiter = ',', default_value = "3,10,30,100,300,1000")]
         sizes: Vec<usize>,
-        /// The servo scenario to time.
-        #[arg(long, default_value = "trajectories/three_bar.toml")]
-        servo: PathBuf,
+        /// A scenario to time as a servo case (repeatable).
+        #[arg(long, value_name = "FILE")]
+        servo: Vec<PathBuf>,
         /// Factorisation: auto, dense or sparse.
         #[arg(long, default_value = "auto")]
         solver: String,
