@@ -109,9 +109,17 @@ fn expand(spec: &RunSpec, base: &Scenario) -> Result<Vec<(String, Setting)>, Fai
 /// allowed).
 fn compute(dir: &Path, spec: &RunSpec) -> Result<Vec<(String, Completed)>, Failure> {
     let base = scenario::load(&dir.join(&spec.scenario), &spec.set)?;
+    let settings = expand(spec, &base)?;
+    let scenarios = match settings.as_slice() {
+        // A run without a setting of its own is the base scenario as loaded.
+        [(label, s)] if s.values.is_empty() && !s.unlimited => vec![(label.clone(), base)],
+        _ => settings
+            .iter()
+            .map(|(label, s)| Ok((label.clone(), s.build(&base)?)))
+            .collect::<Result<_, Failure>>()?,
+    };
     let mut out = Vec::new();
-    for (label, setting) in expand(spec, &base)? {
-        let scenario = setting.build(&base)?;
+    for (label, scenario) in scenarios {
         let (done, failure) = run_observed(scenario, &mut |_| {});
         match failure {
             Some(msg) if !spec.allow_failure => return Err(Failure::Run(msg)),

@@ -23,6 +23,16 @@ pub struct PlanarBody {
     pub euler: [f64; 2],
 }
 
+/// The vector `u` turned by `angle` (counter-clockwise).
+pub fn rotate(angle: f64, u: [f64; 2]) -> Vector2<f64> {
+    Rotation2::new(angle) * Vector2::new(u[0], u[1])
+}
+
+/// The planar cross product ω × r = ω (−r_y, r_x).
+pub fn omega_cross(omega: f64, r: Vector2<f64>) -> Vector2<f64> {
+    Vector2::new(-r.y, r.x) * omega
+}
+
 /// Position, orientation and velocities of a planar body, from which its coordinates follow.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlanarPose {

@@ -11,7 +11,7 @@ use serde::Deserialize;
 use super::spatial_prismatic::add_prismatic;
 use super::{Joint, JointKind};
 use crate::math::quadratic::Quadratic;
-use crate::model::bodies::planar::PlanarPose;
+use crate::model::bodies::planar::{PlanarPose, omega_cross};
 use crate::model::mechanism::{BodyRef, CoordinateKind};
 use crate::scenario::context::Context;
 use crate::scenario::error::ScenarioError;
@@ -32,11 +32,6 @@ impl Prismatic {
     fn unit_axis(&self) -> Vector2<f64> {
         Vector2::new(self.axis[0], self.axis[1]).normalize()
     }
-}
-
-/// Planar cross product ω × r = ω (−r_y, r_x).
-fn omega_cross(omega: f64, r: Vector2<f64>) -> Vector2<f64> {
-    Vector2::new(-r.y, r.x) * omega
 }
 
 impl JointKind for Prismatic {

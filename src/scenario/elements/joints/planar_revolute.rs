@@ -2,11 +2,11 @@
 //! coincide, and the augmented angle Θ from the parent's reference vector to the child's
 //! carries friction, torques and actuators (eq. 33).
 
-use nalgebra::{Rotation2, Vector2};
+use nalgebra::Vector2;
 use serde::Deserialize;
 
 use super::{Joint, JointKind, angle_mismatch, same_angle};
-use crate::model::bodies::planar::PlanarPose;
+use crate::model::bodies::planar::{PlanarPose, omega_cross, rotate};
 use crate::model::joints::angle::AugmentedAngle;
 use crate::model::joints::revolute::revolute;
 use crate::model::mechanism::{BodyRef, CoordinateKind};
@@ -30,15 +30,6 @@ pub(crate) struct Revolute {
 }
 
 const X: [f64; 2] = [1.0, 0.0];
-
-fn rotate(angle: f64, u: [f64; 2]) -> Vector2<f64> {
-    Rotation2::new(angle) * Vector2::new(u[0], u[1])
-}
-
-/// Planar cross product ω × r = ω (−r_y, r_x).
-fn omega_cross(omega: f64, r: Vector2<f64>) -> Vector2<f64> {
-    Vector2::new(-r.y, r.x) * omega
-}
 
 impl Revolute {
     fn initial_angle(&self) -> Option<f64> {
