@@ -3,7 +3,7 @@
 //! `--set` overrides, and the build of a [`Mechanism`] from them.
 //!
 //! Text → table (with `extends` and overrides applied) → [`ScenarioFile`] → build: a driver
-//! ([`build`]) runs the phases over the element kinds of [`elements`], which share one
+//! (`build.rs`) runs the phases over the element kinds of [`elements`], which share one
 //! build context and one resolver of "body + point".
 
 mod build;

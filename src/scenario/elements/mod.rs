@@ -1,5 +1,5 @@
 //! The element kinds of a scenario, one file each: its spec (the keys of its entry) and its
-//! build step into the shared [`super::context::Context`].
+//! build step into the shared build context (`scenario/context.rs`).
 
 pub mod actuator;
 pub mod damper;
