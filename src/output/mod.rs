@@ -2,4 +2,5 @@
 
 pub mod figures;
 pub mod plot;
+pub mod staged;
 pub mod tables;

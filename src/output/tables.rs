@@ -42,6 +42,18 @@ impl Table {
     }
 }
 
+/// CSV text of a header and rows of text fields, quoted where a field needs it (commas,
+/// quotes, line breaks), by the csv crate.
+pub fn csv_text(header: &[String], rows: &[Vec<String>]) -> Vec<u8> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    // Writing into memory cannot fail.
+    let _ = w.write_record(header);
+    for row in rows {
+        let _ = w.write_record(row);
+    }
+    w.into_inner().unwrap_or_default()
+}
+
 /// The columns of `states.csv` in their order, as (columns, meaning): the list that
 /// [`states_table`] follows and that the documentation (README, `servodyn run --help`) is
 /// made from ([`states_columns_markdown`], [`states_columns_text`]).

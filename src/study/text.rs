@@ -9,7 +9,7 @@ use crate::analysis::percussion::passive_links;
 use crate::analysis::summary::Summary;
 use crate::model::forces::friction::FrictionLaw;
 use crate::model::mechanism::CoordinateKind;
-use crate::output::tables::Table;
+use crate::output::tables::csv_text;
 use crate::scenario::Scenario;
 use crate::scheme::simulate::Trajectory;
 
@@ -96,8 +96,8 @@ fn describe(law: &FrictionLaw, kind: CoordinateKind) -> String {
     }
 }
 
-/// The side-by-side table of summaries, as text and as CSV.
-pub fn summary_table(runs: &[(String, Completed)]) -> (String, Table) {
+/// One row of the comparison per summary figure: its name and its value for every run.
+fn summary_rows(runs: &[(String, Completed)]) -> Vec<(String, Vec<f64>)> {
     let summaries: Vec<Summary> = runs.iter().map(|r| r.1.summary()).collect();
     let mut rows: Vec<(String, Vec<f64>)> = Vec::new();
     let first = &summaries[0];
@@ -156,14 +156,27 @@ pub fn summary_table(runs: &[(String, Completed)]) -> (String, Table) {
                 .collect(),
         ));
     }
+    rows
+}
+
+/// The side-by-side table of summaries as text, and as the CSV of `summary.csv` (one row
+/// per setting: its label, its status, its figures).
+pub fn summary_table(runs: &[(String, Completed)], status: &[String]) -> (String, Vec<u8>) {
+    let rows = summary_rows(runs);
     let width = runs
         .iter()
         .map(|r| r.0.chars().count() + 2)
+        .chain(status.iter().map(|s| s.chars().count() + 2))
         .fold(16, usize::max);
     let mut text = String::new();
     let _ = write!(text, "{:<24}", "");
     for (label, _) in runs {
         let _ = write!(text, "{label:>width$}");
+    }
+    text.push('\n');
+    let _ = write!(text, "{:<24}", "status");
+    for s in status {
+        let _ = write!(text, "{s:>width$}");
     }
     text.push('\n');
     for (name, values) in &rows {
@@ -178,20 +191,20 @@ pub fn summary_table(runs: &[(String, Completed)]) -> (String, Table) {
         }
         text.push('\n');
     }
-    // CSV: one row per setting.
-    let mut header = vec!["setting".to_string()];
+    let mut header = vec!["setting".to_string(), "status".to_string()];
     header.extend(rows.iter().map(|r| r.0.clone()));
-    let table = Table {
-        header,
-        rows: (0..runs.len())
-            .map(|k| {
-                std::iter::once(k as f64)
-                    .chain(rows.iter().map(|r| r.1[k]))
-                    .collect()
-            })
-            .collect(),
-    };
-    (text, table)
+    let records: Vec<Vec<String>> = runs
+        .iter()
+        .zip(status)
+        .enumerate()
+        .map(|(k, ((label, _), s))| {
+            [label.clone(), s.clone()]
+                .into_iter()
+                .chain(rows.iter().map(|r| format!("{:e}", r.1[k])))
+                .collect()
+        })
+        .collect();
+    (text, csv_text(&header, &records))
 }
 
 /// What a failed servo run means, from the internal dynamics at the start and at the last

@@ -9,9 +9,9 @@ use servodyn::output::figures::{
 use servodyn::scenario::Scenario;
 use servodyn::study::settings::{Setting, Sweep, TorqueLimit, comparison_settings};
 use servodyn::study::text::{model_lines, summary_table};
-use servodyn::study::{Completed, Failure, labelled, render, run_scenario};
+use servodyn::study::{Completed, Failure, labelled, run_observed};
 
-use crate::out::{OutputOptions, Progress, check_output_dir, load, write};
+use crate::out::{OutputOptions, Progress, load, publish, stage, write};
 
 /// What `servodyn compare` compares and how.
 #[derive(Debug, Clone, Default)]
@@ -79,43 +79,86 @@ fn build_settings(
     Ok((settings, scenarios))
 }
 
+/// A setting's run: its label, the run (up to the failure, if it failed) and the failure.
+type Outcome = (String, Completed, Option<String>);
+
 /// Runs the settings in parallel on the current rayon pool, with a progress bar on long
-/// comparisons; the results keep the order of the settings.
-fn run_all(
-    settings: &[Setting],
-    scenarios: Vec<Scenario>,
-    quiet: bool,
-) -> Result<Vec<(String, Completed)>, Failure> {
+/// comparisons; the results keep the order of the settings, and a failed setting keeps its
+/// run up to the failure.
+fn run_all(settings: &[Setting], scenarios: Vec<Scenario>, quiet: bool) -> Vec<Outcome> {
     let bar = Progress::new(
         settings.len(),
         "{bar:40} {pos}/{len} settings, {elapsed} ({msg})",
         quiet || settings.len() < 4,
     );
-    let results: Vec<Result<(String, Completed), Failure>> = scenarios
+    let outcomes = scenarios
         .into_par_iter()
         .zip(settings)
         .map(|(scenario, s)| {
-            let done = run_scenario(scenario).map_err(|e| match e {
-                Failure::Run(m) => Failure::Run(format!("setting `{}`: {m}", s.label)),
-                other => other,
-            });
+            let (done, failure) = run_observed(scenario, &mut |_| {});
             bar.step(s.label.clone());
-            done.map(|c| (s.label.clone(), c))
+            (s.label.clone(), done, failure)
         })
         .collect();
     bar.finish();
-    results.into_iter().collect()
+    outcomes
+}
+
+/// A setting's status in the summary: `ok`, or where it failed.
+fn status((_, done, failure): &Outcome) -> String {
+    match failure {
+        None => "ok".into(),
+        Some(_) => format!(
+            "failed after t = {} s",
+            done.trajectory.energy.last().map_or(0.0, |e| e.t)
+        ),
+    }
+}
+
+/// Writes every setting's directory (with PARTIAL.txt where it failed) and summary.csv
+/// into `dir`, and the figures of the settings that finished; returns those settings' runs
+/// and the summary table as text.
+fn write_outcomes(
+    dir: &Path,
+    name: &str,
+    settings: &[Setting],
+    outcomes: Vec<Outcome>,
+) -> Result<(Vec<(String, Completed)>, String), Failure> {
+    let statuses: Vec<String> = outcomes.iter().map(status).collect();
+    let mut runs = Vec::new();
+    for (s, (label, done, failure)) in settings.iter().zip(outcomes) {
+        let mut files = done.files(done.internal_dynamics().as_deref())?;
+        if let Some(msg) = &failure {
+            let text = format!("partial results: the run stopped early\n{msg}\n");
+            files.push(("PARTIAL.txt".to_string(), text.into_bytes()));
+        }
+        write(&dir.join(&s.dir), &files)?;
+        runs.push((label, done));
+    }
+    let (text, csv) = summary_table(&runs, &statuses);
+    write(dir, &[("summary.csv".to_string(), csv)])?;
+    let (mut drawn, mut dirs) = (Vec::new(), Vec::new());
+    for ((run, st), s) in runs.into_iter().zip(&statuses).zip(settings) {
+        if st == "ok" {
+            drawn.push(run);
+            dirs.push(s.dir.clone());
+        }
+    }
+    if !drawn.is_empty() {
+        draw_comparison(dir, name, &drawn, &dirs)?;
+    }
+    Ok((drawn, text))
 }
 
 /// `servodyn compare`: one run per setting, figures and a summary table; with torque limits,
-/// each setting also without them.
+/// each setting also without them. A failed setting keeps its results up to the failure,
+/// flagged in its directory and in summary.csv, and the command then exits with code 4.
 pub fn compare(
     path: &Path,
     out: &Path,
     opts: &CompareOptions,
     output: OutputOptions,
 ) -> Result<(), Failure> {
-    check_output_dir(out, output)?;
     let base = load(path, &opts.set, &opts.limits)?;
     // --jobs threads for the builds, the runs and the figures.
     let pool = rayon::ThreadPoolBuilder::new()
@@ -123,55 +166,43 @@ pub fn compare(
         .build()
         .map_err(|e| Failure::Run(format!("cannot start {} worker threads: {e}", opts.jobs)))?;
     let (settings, scenarios) = pool.install(|| build_settings(&base, opts))?;
-    let runs = pool.install(|| run_all(&settings, scenarios, output.quiet))?;
+    let staged = stage(out, output)?;
+    let outcomes = pool.install(|| run_all(&settings, scenarios, output.quiet));
+    let failed: Vec<String> = outcomes
+        .iter()
+        .filter_map(|(label, _, f)| f.as_ref().map(|m| format!("setting `{label}`: {m}")))
+        .collect();
     let name = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let (text, table) = summary_table(&runs);
-    let dirs: Vec<String> = settings.iter().map(|s| s.dir.clone()).collect();
-    // Each setting's CSV files in its own directory.
-    for (dir, (_, done)) in dirs.iter().zip(&runs) {
-        write(
-            &out.join(dir),
-            &done.files(done.internal_dynamics().as_deref())?,
-        )?;
+    let dir = staged.dir().to_path_buf();
+    let (drawn, text) = pool.install(|| write_outcomes(&dir, &name, &settings, outcomes))?;
+    publish(staged)?;
+    if !output.quiet {
+        if let Some((_, first)) = drawn.first() {
+            for line in model_lines(&first.scenario) {
+                println!("{line}");
+            }
+        }
+        print!("{text}");
+        let limited = settings.iter().any(|s| s.unlimited);
+        println!(
+            "wrote      {}/summary.csv, torques.png, energy.png, strobe_*.png{} and one directory per setting",
+            out.display(),
+            if limited { ", servo_error.png" } else { "" }
+        );
     }
-    let mut csv = render(vec![("summary.csv", table)])?;
-    let labels: Vec<String> = runs.iter().map(|r| r.0.clone()).collect();
-    csv[0].1 = relabel_settings(&csv[0].1, &labels);
-    write(out, &csv)?;
-    pool.install(|| draw_comparison(out, &name, &runs, &dirs))?;
-    if output.quiet {
+    if failed.is_empty() {
         return Ok(());
     }
-    for line in model_lines(&runs[0].1.scenario) {
-        println!("{line}");
-    }
-    print!("{text}");
-    let limited = settings.iter().any(|s| s.unlimited);
-    println!(
-        "wrote      {}/summary.csv, torques.png, energy.png, strobe_*.png{} and one directory per setting",
+    Err(Failure::Run(format!(
+        "{} of {} settings failed (their results up to the failure are in {}, flagged by PARTIAL.txt and in summary.csv):\n{}",
+        failed.len(),
+        settings.len(),
         out.display(),
-        if limited { ", servo_error.png" } else { "" }
-    );
-    Ok(())
-}
-
-/// Replaces the numeric setting index of a summary CSV by the setting labels.
-fn relabel_settings(csv: &[u8], labels: &[String]) -> Vec<u8> {
-    let text = String::from_utf8_lossy(csv);
-    let mut out = String::new();
-    for (k, line) in text.lines().enumerate() {
-        if k == 0 {
-            out.push_str(line);
-        } else {
-            let rest = line.split_once(',').map_or("", |x| x.1);
-            out.push_str(&format!("{},{rest}", labels[k - 1]));
-        }
-        out.push('\n');
-    }
-    out.into_bytes()
+        failed.join("\n")
+    )))
 }
 
 /// torques.png, energy.png and one strobe_<setting>.png per run.

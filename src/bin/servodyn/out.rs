@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use servodyn::output::staged::Staged;
 use servodyn::output::tables::write_files;
 use servodyn::scenario::{self, Scenario};
 use servodyn::study::Failure;
@@ -17,17 +18,15 @@ pub struct OutputOptions {
     pub quiet: bool,
 }
 
-/// Refuses an output directory that already holds files, unless forced.
-pub fn check_output_dir(out: &Path, opts: OutputOptions) -> Result<(), Failure> {
-    let occupied =
-        out.is_file() || std::fs::read_dir(out).is_ok_and(|mut entries| entries.next().is_some());
-    if occupied && !opts.force {
-        return Err(Failure::Output(format!(
-            "{} already exists and is not empty: choose another --out, or give --force to write over it",
-            out.display()
-        )));
-    }
-    Ok(())
+/// Prepares `out` as a unit (see [`Staged`]): locked, leftovers removed, refused when it
+/// holds files and `force` is not given.
+pub fn stage(out: &Path, opts: OutputOptions) -> Result<Staged, Failure> {
+    Staged::begin(out, opts.force).map_err(|e| Failure::Output(e.to_string()))
+}
+
+/// Publishes staged results in place of their target.
+pub fn publish(staged: Staged) -> Result<(), Failure> {
+    staged.publish().map_err(|e| Failure::Output(e.to_string()))
 }
 
 /// Writes files (name, bytes) into `dir`, each atomically.

@@ -9,7 +9,7 @@ use servodyn::study::replay::{read_torques, replay_scenario};
 use servodyn::study::text::{check_lines, model_lines};
 use servodyn::study::{Failure, render};
 
-use crate::out::{OutputOptions, check_output_dir, write};
+use crate::out::{OutputOptions, publish, stage, write};
 
 /// `servodyn replay`: the scenario's mechanism driven by a torque table, without servo
 /// constraints; reports how far the servo points stray from their paths.
@@ -20,7 +20,6 @@ pub fn replay(
     set: &[String],
     output: OutputOptions,
 ) -> Result<(), Failure> {
-    check_output_dir(out, output)?;
     let mut scn = scenario::load(path, set).map_err(|e| Failure::Input(e.to_string()))?;
     if scn.mechanism.system.actuators.is_empty() {
         return Err(Failure::Input(format!(
@@ -29,6 +28,7 @@ pub fn replay(
         )));
     }
     let table = read_torques(torques, &scn.mechanism, &scn.grid)?;
+    let staged = stage(out, output)?;
     let r = replay_scenario(&mut scn, table)?;
     let m = &scn.mechanism;
     let files = render(vec![
@@ -38,7 +38,8 @@ pub fn replay(
         ),
         ("energy.csv", energy_table(&r.trajectory)),
     ])?;
-    write(out, &files)?;
+    write(staged.dir(), &files)?;
+    publish(staged)?;
     let summary = Summary::of(m, &r.servos, &r.trajectory, scn.grid.dt);
     if output.quiet {
         return Ok(());

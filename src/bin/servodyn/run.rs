@@ -5,7 +5,7 @@ use std::path::Path;
 use servodyn::study::text::model_lines;
 use servodyn::study::{Failure, run_observed};
 
-use crate::out::{OutputOptions, Progress, check_output_dir, load, write};
+use crate::out::{OutputOptions, Progress, load, publish, stage, write};
 
 /// `servodyn run`. A run that fails part-way writes what it computed, flagged as partial in
 /// `PARTIAL.txt` and in the summary, and still exits with the run's failure.
@@ -16,8 +16,8 @@ pub fn run(
     limits: &[String],
     opts: OutputOptions,
 ) -> Result<(), Failure> {
-    check_output_dir(out, opts)?;
     let scenario = load(path, set, limits)?;
+    let staged = stage(out, opts)?;
     let bar = Progress::new(
         scenario.grid.steps,
         "{bar:40} step {pos}/{len}, {elapsed}, about {eta} to go",
@@ -34,7 +34,8 @@ pub fn run(
             format!("partial results: the run stopped early\n{msg}\n").into_bytes(),
         ));
     }
-    write(out, &files)?;
+    write(staged.dir(), &files)?;
+    publish(staged)?;
     if !opts.quiet {
         for line in model_lines(&done.scenario)
             .into_iter()
