@@ -169,6 +169,25 @@ pub enum SolverKind {
     Sparse,
 }
 
+/// Appends `row` to the orthonormal rows `basis` if it is independent of them (the part left
+/// after modified Gram-Schmidt, applied twice against rounding, is above 1e-8 of its norm);
+/// says whether it was.
+pub fn extend_orthonormal(basis: &mut Vec<Vec<f64>>, mut row: Vec<f64>) -> bool {
+    let size = row.iter().map(|x| x * x).sum::<f64>().sqrt();
+    for _ in 0..2 {
+        for b in basis.iter() {
+            let c: f64 = b.iter().zip(&row).map(|(x, y)| x * y).sum();
+            row.iter_mut().zip(b).for_each(|(r, x)| *r -= c * x);
+        }
+    }
+    let norm = row.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if norm <= 1e-8 * size || norm == 0.0 {
+        return false;
+    }
+    basis.push(row.into_iter().map(|x| x / norm).collect());
+    true
+}
+
 impl SolverKind {
     /// The kind named `auto`, `dense` or `sparse`.
     pub fn from_name(name: &str) -> Option<Self> {

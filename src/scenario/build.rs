@@ -11,7 +11,7 @@ use super::elements::{
 use super::error::{Check, ScenarioError};
 use super::file::ScenarioFile;
 use super::settings;
-use crate::math::linalg::DenseMatrix;
+use crate::math::linalg::{DenseMatrix, extend_orthonormal};
 use crate::model::mechanism::Mechanism;
 use crate::scheme::bem::NewtonSettings;
 use crate::scheme::simulate::TimeGrid;
@@ -25,6 +25,12 @@ pub(crate) fn build(
     let grid = settings::time_grid(&check, &spec.time)?;
     let newton = settings::newton(&check, &spec.newton)?;
     unique_names(spec, &check)?;
+    if spec.bodies.is_empty() && spec.particles.is_empty() && spec.spatial_bodies.is_empty() {
+        return Err(check.err(
+            "bodies",
+            "the scenario has no bodies, spatial bodies or particles: nothing moves",
+        ));
+    }
     let mut cx = Context::new(check);
     // Bodies, then the joints' coordinates: the order of q.
     each(&spec.bodies, &mut cx, planar_body::declare)?;
@@ -60,6 +66,7 @@ pub(crate) fn build(
     each(&spec.servos, &mut cx, servo::build)?;
     servo::check_count(&cx)?;
     initial_state_consistent(&cx)?;
+    constraints_independent(&cx)?;
     planar_body::draw_outlines(&mut cx);
     start::solve(&spec.start, grid.start, &mut cx)?;
     let Context {
@@ -80,6 +87,19 @@ fn each<T>(
     step: fn(&T, &mut Context) -> Result<(), ScenarioError>,
 ) -> Result<(), ScenarioError> {
     entries.iter().try_for_each(|e| step(e, cx))
+}
+
+/// What a name may be, for messages.
+const NAMES: &str = "a name is not empty, has no spaces at its ends, no control characters and none of . , = \" (they separate keys and values in --set and in tables), and is not `ground`";
+
+/// Whether `name` is usable as an entry's name (see [`NAMES`]).
+fn usable_name(name: &str) -> bool {
+    !name.is_empty()
+        && name.trim() == name
+        && !name
+            .chars()
+            .any(|c| c.is_control() || matches!(c, '.' | ',' | '=' | '"'))
+        && name != GROUND
 }
 
 /// Every entry's name is usable and unique across all kinds.
@@ -132,12 +152,10 @@ fn unique_names(spec: &ScenarioFile, check: &Check) -> Result<(), ScenarioError>
     for (group, list) in &all {
         for name in list {
             let key = format!("{group}[{name}].name");
-            if name.is_empty() || name.contains(['.', ',', '=', '"']) || name == GROUND {
+            if !usable_name(name) {
                 return Err(check.err(
                     key,
-                    format!(
-                        "`{name}` is not a usable name (non-empty, no . , = \", not `{GROUND}`)"
-                    ),
+                    format!("`{}` is not a usable name: {NAMES}", name.escape_debug()),
                 ));
             }
             if let Some(other) = names.insert(name, group) {
@@ -151,15 +169,29 @@ fn unique_names(spec: &ScenarioFile, check: &Check) -> Result<(), ScenarioError>
     Ok(())
 }
 
+/// G v, constraint row by row, without forming G (a sink that multiplies as it is filled).
+struct TimesVector<'a> {
+    v: &'a [f64],
+    out: Vec<f64>,
+}
+
+impl crate::math::linalg::Sink for TimesVector<'_> {
+    fn add(&mut self, row: usize, col: usize, value: f64) {
+        self.out[row] += value * self.v[col];
+    }
+}
+
 /// The initial state must satisfy the constraints and their velocity form.
 fn initial_state_consistent(cx: &Context) -> Result<(), ScenarioError> {
     let (sys, q0, v0) = (&cx.sys, &cx.q0, &cx.v0);
     let scale_q = q0.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
     let scale_v = v0.iter().fold(1.0_f64, |m, x| m.max(x.abs()));
-    let mut g = DenseMatrix::zeros(sys.constraint_count(), sys.dim());
-    sys.add_jacobian(q0, 0, 0, &mut g);
-    let phi = sys.constraint_values(q0);
-    let gv = g.mul_vec(v0);
+    let mut gv = TimesVector {
+        v: v0,
+        out: vec![0.0; sys.constraint_count()],
+    };
+    sys.add_jacobian(q0, 0, 0, &mut gv);
+    let (phi, gv) = (sys.constraint_values(q0), gv.out);
     let mut worst: Option<(String, f64, &str)> = None;
     sys.for_each_constraint(|row, c| {
         for k in row..row + c.rows() {
@@ -179,6 +211,45 @@ fn initial_state_consistent(cx: &Context) -> Result<(), ScenarioError> {
             format!(
                 "the initial {what}s violate the constraint `{name}` (relative violation {rel:.3e}); check the bodies' `position`/`angle`/`velocity` against the joints"
             ),
+        )),
+        None => Ok(()),
+    }
+}
+
+/// Up to this many coordinates every constraint row is checked for independence at the start
+/// (dense Gram-Schmidt, m² n operations); larger models are checked by counting only.
+const RANK_CHECK_LIMIT: usize = 600;
+
+/// The constraints must be independent: fewer equations than coordinates, and (up to
+/// [`RANK_CHECK_LIMIT`] coordinates) no constraint row a combination of those before it.
+fn constraints_independent(cx: &Context) -> Result<(), ScenarioError> {
+    let sys = &cx.sys;
+    let (n, m) = (sys.dim(), sys.constraint_count());
+    if m >= n {
+        return Err(cx.err(
+            "joints",
+            format!("{m} constraint equations for {n} coordinates: the model is over-constrained (no freedom left); remove joints or constraints"),
+        ));
+    }
+    if n > RANK_CHECK_LIMIT {
+        return Ok(());
+    }
+    let mut g = DenseMatrix::zeros(m, n);
+    sys.add_jacobian(&cx.q0, 0, 0, &mut g);
+    let mut basis = Vec::new();
+    let mut dependent = None;
+    sys.for_each_constraint(|row, c| {
+        for k in 0..c.rows() {
+            let r: Vec<f64> = (0..n).map(|j| g.get(row + k, j)).collect();
+            if !extend_orthonormal(&mut basis, r) && dependent.is_none() {
+                dependent = Some((c.name().to_string(), k + 1, c.rows()));
+            }
+        }
+    });
+    match dependent {
+        Some((name, k, rows)) => Err(cx.err(
+            "joints",
+            format!("equation {k} of {rows} of the constraint `{name}` repeats the constraints before it (at the initial state): the model is redundant or over-constrained; remove a joint or free one of its directions"),
         )),
         None => Ok(()),
     }

@@ -72,16 +72,44 @@ pub fn from_str(text: &str, file: &str, overrides: &[String]) -> Result<Scenario
         let spec: ScenarioFile = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
         return finish(spec, table, text, file);
     }
-    let mut table = extends::resolve_extends(table, Path::new(file), 0)?;
+    let base = extends::resolve_extends(table, Path::new(file), 0)?;
+    let mut table = base.clone();
     for arg in overrides {
         apply_override(&mut table, arg)?;
     }
-    let what = match (extends, overrides.is_empty()) {
-        (true, true) => "merged with the scenario it extends",
-        (true, false) => "merged with the scenario it extends and with the --set overrides",
-        _ => "with the --set overrides",
+    let what = if extends {
+        "merged with the scenario it extends"
+    } else {
+        "with the --set overrides"
     };
-    Scenario::from_table(table, text, file, what)
+    match Scenario::from_table(table, text, file, what) {
+        Err(e @ ScenarioError::Parse { .. }) => Err(blame(base, overrides).unwrap_or(e)),
+        other => other,
+    }
+}
+
+/// The error of the first `--set` override after which the table no longer reads as a
+/// scenario, quoting the override instead of lines of a merged text; `None` when the table
+/// does not read without the overrides either.
+fn blame(mut table: toml::Table, overrides: &[String]) -> Option<ScenarioError> {
+    let reads = |t: &toml::Table| {
+        toml::to_string(t)
+            .map_err(|e| e.to_string())
+            .and_then(|s| toml::from_str::<ScenarioFile>(&s).map_err(|e| e.message().to_string()))
+    };
+    reads(&table).ok()?;
+    for arg in overrides {
+        if let Err(e) = apply_override(&mut table, arg) {
+            return Some(e);
+        }
+        if let Err(message) = reads(&table) {
+            return Some(ScenarioError::Override {
+                arg: arg.clone(),
+                message: locate::suggest_field(message.trim()),
+            });
+        }
+    }
+    None
 }
 
 impl Scenario {

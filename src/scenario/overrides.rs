@@ -36,12 +36,28 @@ pub fn resolve_key(table: &toml::Table, key: &str) -> String {
 }
 
 /// Parses the value of `--set KEY=VALUE` as TOML, or as a bare string when it is not TOML.
-pub fn parse_value(raw: &str) -> toml::Value {
+pub fn parse_value(raw: &str) -> Result<toml::Value, String> {
     let raw = raw.trim();
-    match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
-        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.into())),
-        Err(_) => toml::Value::String(raw.to_string()),
+    if raw.is_empty() {
+        return Err("no value after `=` (e.g. KEY=0.01, KEY=[0, 0], KEY=viscous)".into());
     }
+    match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+        Ok(mut t) => Ok(t.remove("v").unwrap_or(toml::Value::String(raw.into()))),
+        // A bare word is a string: `law=viscous` for `law="viscous"`.
+        Err(_) if bare_word(raw) => Ok(toml::Value::String(raw.to_string())),
+        Err(e) => Err(format!(
+            "`{raw}` is not a TOML value ({}); a string with other characters than letters, digits, _ and - needs quotes",
+            e.message().trim()
+        )),
+    }
+}
+
+/// Letters, digits, `_` and `-`, starting with a letter.
+fn bare_word(raw: &str) -> bool {
+    raw.starts_with(|c: char| c.is_alphabetic())
+        && raw
+            .chars()
+            .all(|c| c.is_alphanumeric() || c == '_' || c == '-')
 }
 
 /// Applies `--set KEY=VALUE`: the value is TOML, or a bare string when it is not TOML.
@@ -53,7 +69,7 @@ pub fn apply_override(table: &mut toml::Table, arg: &str) -> Result<(), Scenario
     let (key, raw) = arg
         .split_once('=')
         .ok_or_else(|| fail("expected KEY=VALUE, e.g. joints.hinge.friction.d=0".into()))?;
-    set_value(table, key.trim(), parse_value(raw)).map_err(fail)
+    set_value(table, key.trim(), parse_value(raw).map_err(fail)?).map_err(fail)
 }
 
 /// Sets the dotted key `key` (which may start with an entry's name, see [`resolve_key`]) to

@@ -6,6 +6,9 @@ use crate::math::linalg::SolverKind;
 use crate::scheme::bem::NewtonSettings;
 use crate::scheme::simulate::TimeGrid;
 
+/// The loosest Newton tolerance (scaled residual) accepted.
+const MAX_TOLERANCE: f64 = 1e-8;
+
 /// The most steps a run may have.
 const MAX_STEPS: f64 = 1e8;
 
@@ -46,7 +49,14 @@ pub(crate) fn time_grid(check: &Check, t: &TimeSpec) -> Result<TimeGrid, Scenari
 pub(crate) fn newton(check: &Check, spec: &NewtonSpec) -> Result<NewtonSettings, ScenarioError> {
     let mut newton = NewtonSettings::default();
     if let Some(tol) = spec.tolerance {
-        newton.tolerance = check.positive("newton.tolerance", tol)?;
+        let tol = check.positive("newton.tolerance", tol)?;
+        if !(1e-16..=MAX_TOLERANCE).contains(&tol) {
+            return Err(check.err(
+                "newton.tolerance",
+                format!("{tol:e} is outside 1e-16 … {MAX_TOLERANCE:e}: a looser tolerance would accept steps that are not solved (the energy balance would not hold), a tighter one is below rounding"),
+            ));
+        }
+        newton.tolerance = tol;
     }
     if let Some(it) = spec.max_iterations {
         if it == 0 {

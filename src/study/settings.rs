@@ -29,10 +29,11 @@ impl Sweep {
         let values: Vec<(String, toml::Value)> = split_values(list)
             .into_iter()
             .map(|v| {
-                let value = parse_value(&v);
-                (v, value)
+                parse_value(&v)
+                    .map(|value| (v, value))
+                    .map_err(|m| fail(&m))
             })
-            .collect();
+            .collect::<Result<_, _>>()?;
         if values.is_empty() {
             return Err(fail("no values"));
         }

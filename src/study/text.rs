@@ -280,7 +280,7 @@ pub fn check_lines(scn: &Scenario) -> Result<Vec<String>, Failure> {
     let (n, c) = (sys.dim(), sys.constraint_count());
     out.push(format!(
         "freedom    {} degrees of freedom (coordinates − constraints); {} servo equations, {} actuators",
-        n - c,
+        n as i64 - c as i64,
         sys.servo_count(),
         sys.actuators.len()
     ));

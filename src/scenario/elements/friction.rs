@@ -174,9 +174,19 @@ pub(crate) fn friction_laws(
         laws.extend(keys.law(f)?);
     }
     let used = keys.used;
-    if names.iter().filter(|n| **n == "viscous").count() > 1
-        || (names.contains(&"viscous") && names.contains(&"stribeck"))
+    if let Some(twice) = names
+        .iter()
+        .find(|n| names.iter().filter(|m| m == n).count() > 1)
     {
+        return Err(check.err(
+            format!("{key}.law"),
+            format!(
+                "`{twice}` appears twice in `{}`: each law once (its keys give its size)",
+                f.law
+            ),
+        ));
+    }
+    if names.contains(&"viscous") && names.contains(&"stribeck") {
         return Err(check.err(format!("{key}.law"), "`d` can belong to one law only: use viscous once, and not next to stribeck (which has its own `d`)"));
     }
     for (name, given) in [

@@ -42,6 +42,12 @@ pub(crate) fn ends(
             format!("end b has {} coordinates, end a has {}", xb.len(), xa.len()),
         ));
     }
+    if xa == xb {
+        return Err(cx.err(
+            key("b"),
+            "ends a and b are the same point: it needs two different points",
+        ));
+    }
     Ok((xa, xb))
 }
 

@@ -3,7 +3,7 @@
 
 use serde::Deserialize;
 
-use crate::math::linalg::DenseMatrix;
+use crate::math::linalg::{DenseMatrix, extend_orthonormal};
 use crate::math::quadratic::Quadratic;
 use crate::model::mechanism::{BodyRef, StartMove};
 use crate::scenario::context::Context;
@@ -72,31 +72,13 @@ fn start_rows(cx: &Context) -> Vec<Vec<f64>> {
         .collect()
 }
 
-/// Appends `row` to the orthonormal `basis` if it is independent of it (relative remainder
-/// above 1e-8, modified Gram-Schmidt applied twice against rounding); says whether it was.
-fn extend_basis(basis: &mut Vec<Vec<f64>>, mut row: Vec<f64>) -> bool {
-    let size = row.iter().map(|x| x * x).sum::<f64>().sqrt();
-    for _ in 0..2 {
-        for b in basis.iter() {
-            let c: f64 = b.iter().zip(&row).map(|(x, y)| x * y).sum();
-            row.iter_mut().zip(b).for_each(|(r, x)| *r -= c * x);
-        }
-    }
-    let norm = row.iter().map(|x| x * x).sum::<f64>().sqrt();
-    if norm <= 1e-8 * size {
-        return false;
-    }
-    basis.push(row.into_iter().map(|x| x / norm).collect());
-    true
-}
-
 /// The default holds: every coordinate without an actuator, in order, as long as it is
 /// independent of the constraints, the servo equations and the holds before it (a closed
 /// loop or a servo on a joint coordinate already fixes some of them).
 fn default_holds(cx: &Context) -> Vec<Hold> {
     let mut basis = Vec::new();
     for row in start_rows(cx) {
-        extend_basis(&mut basis, row);
+        extend_orthonormal(&mut basis, row);
     }
     let mut holds = Vec::new();
     for a in &cx.mech.coordinates {
@@ -110,7 +92,7 @@ fn default_holds(cx: &Context) -> Vec<Hold> {
         }
         let mut row = vec![0.0; cx.sys.dim()];
         row[a.coordinate] = 1.0;
-        if extend_basis(&mut basis, row) {
+        if extend_orthonormal(&mut basis, row) {
             holds.push(Hold {
                 name: a.joint.clone(),
                 function: Quadratic::coordinate(a.coordinate, 1.0),
@@ -126,7 +108,10 @@ fn holds(spec: &StartSpec, cx: &Context) -> Result<Vec<Hold>, ScenarioError> {
         return Ok(default_holds(cx));
     };
     let mut holds = Vec::new();
-    for name in names {
+    for (i, name) in names.iter().enumerate() {
+        if names[..i].contains(name) {
+            return Err(cx.err("start.hold", format!("`{name}` is held twice")));
+        }
         if let Some(a) = cx.mech.coordinate(name) {
             holds.push(Hold {
                 name: name.clone(),
