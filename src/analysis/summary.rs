@@ -1,5 +1,6 @@
 //! Summary figures of a run: what the command prints and what `compare` tabulates.
 
+use crate::math::num;
 use crate::model::mechanism::{CoordinateKind, JointCoordinate, Mechanism};
 use crate::model::servo::Servo;
 use crate::scheme::simulate::Trajectory;
@@ -176,7 +177,9 @@ impl Summary {
             );
             if let Some([lo, hi]) = a.limit {
                 line.push_str(&format!(
-                    "   limits [{lo}, {hi}] {u}, saturated for {:.4} s",
+                    "   limits [{}, {}] {u}, saturated for {:.4} s",
+                    num(lo),
+                    num(hi),
                     a.saturated_time
                 ));
             }

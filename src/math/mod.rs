@@ -6,3 +6,13 @@ pub mod anderson;
 pub mod boxqp;
 pub mod linalg;
 pub mod quadratic;
+
+/// A number for messages: its shortest round-trip digits (at most 17 significant), with an
+/// exponent when it is very large or very small (1e308 is `1e308`, not 309 digits).
+pub fn num(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() || (1e-4..1e16).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}

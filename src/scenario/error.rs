@@ -1,5 +1,7 @@
 //! Scenario errors, and the checks of single values that name the key they belong to.
 
+use crate::math::num;
+
 /// What went wrong with a scenario, with the file and the key.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ScenarioError {
@@ -58,7 +60,7 @@ impl Check<'_> {
         if x.is_finite() {
             Ok(x)
         } else {
-            Err(self.err(key, format!("expected a finite number, got {x}")))
+            Err(self.err(key, format!("expected a finite number, got {}", num(x))))
         }
     }
 
@@ -66,7 +68,7 @@ impl Check<'_> {
         if x.is_finite() && x > 0.0 {
             Ok(x)
         } else {
-            Err(self.err(key, format!("expected a positive number, got {x}")))
+            Err(self.err(key, format!("expected a positive number, got {}", num(x))))
         }
     }
 
@@ -74,7 +76,7 @@ impl Check<'_> {
         if x.is_finite() && x >= 0.0 {
             Ok(x)
         } else {
-            Err(self.err(key, format!("expected a number ≥ 0, got {x}")))
+            Err(self.err(key, format!("expected a number ≥ 0, got {}", num(x))))
         }
     }
 

@@ -3,6 +3,7 @@
 use super::error::{Check, ScenarioError};
 use super::file::{NewtonSpec, TimeSpec};
 use crate::math::linalg::SolverKind;
+use crate::math::num;
 use crate::scheme::bem::NewtonSettings;
 use crate::scheme::simulate::TimeGrid;
 
@@ -20,7 +21,11 @@ pub(crate) fn time_grid(check: &Check, t: &TimeSpec) -> Result<TimeGrid, Scenari
     if t.end <= t.start {
         return Err(check.err(
             "time.end",
-            format!("must be after time.start = {}, got {}", t.start, t.end),
+            format!(
+                "must be after time.start = {}, got {}",
+                num(t.start),
+                num(t.end)
+            ),
         ));
     }
     if t.dt > t.end - t.start {
@@ -28,8 +33,8 @@ pub(crate) fn time_grid(check: &Check, t: &TimeSpec) -> Result<TimeGrid, Scenari
             "time.dt",
             format!(
                 "the step {} is longer than the run ({} s)",
-                t.dt,
-                t.end - t.start
+                num(t.dt),
+                num(t.end - t.start)
             ),
         ));
     }

@@ -4,6 +4,7 @@
 //! the built mechanism's actuators.
 
 use super::Failure;
+use crate::math::num;
 use crate::model::mechanism::Mechanism;
 use crate::scenario::overrides::parse_value;
 use crate::scenario::{Scenario, set_value};
@@ -220,7 +221,8 @@ fn damping_dimension(base: &Scenario, damping: &[f64]) -> Result<Dimension, Fail
         .map(|&d| {
             if !(d.is_finite() && d >= 0.0) {
                 return Err(Failure::Input(format!(
-                    "--damping: {d} is not a friction coefficient ≥ 0"
+                    "--damping: {} is not a friction coefficient ≥ 0",
+                    num(d)
                 )));
             }
             Ok(Entry {
@@ -301,7 +303,9 @@ impl TorqueLimit {
                 let (lo, hi) = (number(lo)?, number(hi)?);
                 if lo > hi {
                     return Err(fail(format!(
-                        "the lower bound {lo} is above the upper bound {hi}"
+                        "the lower bound {} is above the upper bound {}",
+                        num(lo),
+                        num(hi)
                     )));
                 }
                 [lo, hi]
@@ -309,7 +313,10 @@ impl TorqueLimit {
             None => {
                 let l = number(value)?;
                 if l <= 0.0 {
-                    return Err(fail(format!("a symmetric limit must be positive, got {l}")));
+                    return Err(fail(format!(
+                        "a symmetric limit must be positive, got {}",
+                        num(l)
+                    )));
                 }
                 [-l, l]
             }

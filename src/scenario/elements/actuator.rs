@@ -1,6 +1,7 @@
 //! Actuators (`[[actuators]]`): an unknown torque (or force) on a joint coordinate, or on any
 //! coordinate by name, optionally bounded.
 
+use crate::math::num;
 use serde::Deserialize;
 
 use crate::model::servo::Actuator;
@@ -78,7 +79,10 @@ fn bounds(a: &ActuatorSpec, cx: &Context) -> Result<Option<[f64; 2]>, ScenarioEr
             if l.is_nan() || l <= 0.0 {
                 return Err(cx.err(
                     &key,
-                    format!("a symmetric limit must be a positive number, got {l}"),
+                    format!(
+                        "a symmetric limit must be a positive number, got {}",
+                        num(l)
+                    ),
                 ));
             }
             Ok(Some([-l, l]))
@@ -93,7 +97,11 @@ fn bounds(a: &ActuatorSpec, cx: &Context) -> Result<Option<[f64; 2]>, ScenarioEr
             if lo > hi {
                 return Err(cx.err(
                     &key,
-                    format!("the lower bound {lo} is above the upper bound {hi}"),
+                    format!(
+                        "the lower bound {} is above the upper bound {}",
+                        num(lo),
+                        num(hi)
+                    ),
                 ));
             }
             Ok(Some([lo, hi]))

@@ -1,5 +1,6 @@
 //! Joint friction laws (a joint's `friction` table) and the loads on a joint coordinate.
 
+use crate::math::num;
 use serde::Deserialize;
 
 use crate::model::forces::friction::{FrictionLaw, JointFriction};
@@ -141,7 +142,9 @@ impl LawKeys<'_> {
             return Err(self.check.err(
                 format!("{}.static_peak", self.key),
                 format!(
-                    "the static peak {static_peak} must not be below the Coulomb level {coulomb}"
+                    "the static peak {} must not be below the Coulomb level {}",
+                    num(static_peak),
+                    num(coulomb)
                 ),
             ));
         }

@@ -1,6 +1,7 @@
 //! Servo constraints (`[[servos]]`): a body point, a particle or a joint coordinate follows
 //! a path (a rest-to-rest poly9 segment or a chain of them through waypoints).
 
+use crate::math::num;
 use serde::Deserialize;
 
 use crate::math::quadratic::Quadratic;
@@ -189,7 +190,10 @@ fn build_path(
             check.finite(&key("t1"), t1)?;
             check.finite(&key("t2"), t2)?;
             if t2 <= t1 {
-                return Err(check.err(key("t2"), format!("must be after t1 = {t1}, got {t2}")));
+                return Err(check.err(
+                    key("t2"),
+                    format!("must be after t1 = {}, got {}", num(t1), num(t2)),
+                ));
             }
             let from = p.from.clone().unwrap_or_else(|| here.to_vec());
             check.finite_all(&key("from"), &from)?;

@@ -10,6 +10,7 @@ mod spatial_prismatic;
 mod spatial_revolute;
 mod spherical;
 
+use crate::math::num;
 use serde::Deserialize;
 use serde::de::DeserializeOwned;
 
@@ -415,7 +416,9 @@ pub(crate) fn angle_mismatch(cx: &Context, key: String, given: f64, alpha: f64) 
     cx.err(
         key,
         format!(
-            "{given} rad does not match the bodies' initial poses, which give {alpha} rad (mod 2π)"
+            "{} rad does not match the bodies' initial poses, which give {} rad (mod 2π)",
+            num(given),
+            num(alpha)
         ),
     )
 }

@@ -5,6 +5,7 @@
 //! body-fixed vector along the parent's d2 at the start), and the slide
 //! s = (x_B − x_A)·n_A is a coordinate for friction, forces, actuators and servos.
 
+use crate::math::num;
 use nalgebra::{Rotation2, Vector2};
 use serde::Deserialize;
 
@@ -124,7 +125,11 @@ impl Prismatic {
             {
                 return Err(cx.err(
                     j.key(k),
-                    format!("{g} {unit} does not match the bodies' initial poses, which give {actual} {unit}"),
+                    format!(
+                        "{} {unit} does not match the bodies' initial poses, which give {} {unit}",
+                        num(g),
+                        num(actual)
+                    ),
                 ));
             }
         }

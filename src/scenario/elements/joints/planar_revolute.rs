@@ -2,6 +2,7 @@
 //! coincide, and the augmented angle Θ from the parent's reference vector to the child's
 //! carries friction, torques and actuators (eq. 33).
 
+use crate::math::num;
 use nalgebra::Vector2;
 use serde::Deserialize;
 
@@ -121,7 +122,11 @@ impl JointKind for Revolute {
         {
             return Err(cx.err(
                 j.key("rate"),
-                format!("{r} rad/s does not match the bodies' initial velocities, which give {rate} rad/s"),
+                format!(
+                    "{} rad/s does not match the bodies' initial velocities, which give {} rad/s",
+                    num(r),
+                    num(rate)
+                ),
             ));
         }
         cx.v0[theta] = rate;
