@@ -141,7 +141,7 @@ pub fn one_case(
             if n <= 30 { 5 } else { 3 },
         )?,
         (None, Some(path)) => {
-            let text = std::fs::read_to_string(path)
+            let text = crate::scenario::read_input(path)
                 .map_err(|e| Failure::Input(format!("{}: cannot read: {e}", path.display())))?;
             time_scenario(
                 &format!("servo {}", path.display()),

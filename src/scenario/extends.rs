@@ -30,7 +30,7 @@ pub(crate) fn resolve_extends(
     }
     let base_path = file.parent().unwrap_or(Path::new(".")).join(&base);
     let base_file = base_path.display().to_string();
-    let text = std::fs::read_to_string(&base_path)
+    let text = super::read_input(&base_path)
         .map_err(|e| invalid(format!("cannot read `{base_file}`: {e}")))?;
     let base_table: toml::Table = toml::from_str(&text).map_err(|e| ScenarioError::Parse {
         file: base_file.clone(),

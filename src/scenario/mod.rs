@@ -49,12 +49,45 @@ pub struct Scenario {
     pub newton: NewtonSettings,
 }
 
+/// The largest input file read (scenarios, the scenarios they extend, torque tables,
+/// figure recipes): 64 MiB.
+pub const MAX_INPUT_BYTES: u64 = 64 << 20;
+
+/// The text of an input file: a regular file of at most [`MAX_INPUT_BYTES`] (a device, a
+/// pipe or a directory is refused before anything is read), in UTF-8.
+pub fn read_input(path: &Path) -> Result<String, String> {
+    use std::io::Read;
+    let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    let meta = file.metadata().map_err(|e| e.to_string())?;
+    if !meta.is_file() {
+        return Err("not a regular file".into());
+    }
+    if meta.len() > MAX_INPUT_BYTES {
+        return Err(format!(
+            "{} MiB, larger than the {} MiB an input file may have",
+            meta.len() >> 20,
+            MAX_INPUT_BYTES >> 20
+        ));
+    }
+    let mut text = String::new();
+    file.take(MAX_INPUT_BYTES + 1)
+        .read_to_string(&mut text)
+        .map_err(|e| e.to_string())?;
+    if text.len() as u64 > MAX_INPUT_BYTES {
+        return Err(format!(
+            "larger than the {} MiB an input file may have",
+            MAX_INPUT_BYTES >> 20
+        ));
+    }
+    Ok(text)
+}
+
 /// Reads a scenario file, applies `--set KEY=VALUE` overrides and builds the mechanism.
 pub fn load(path: &Path, overrides: &[String]) -> Result<Scenario, ScenarioError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
+    let text = read_input(path).map_err(|message| ScenarioError::Io {
         file: file.clone(),
-        message: e.to_string(),
+        message,
     })?;
     from_str(&text, &file, overrides)
 }

@@ -225,3 +225,36 @@ pub fn labelled(runs: &[(String, Completed)]) -> Vec<crate::output::figures::Lab
         })
         .collect()
 }
+
+/// The bytes a run of `s` keeps in memory: q, v and λ̄ of every state, the torques and the
+/// bookkeeping of every step (8 bytes a number).
+pub fn memory_estimate(s: &Scenario) -> u64 {
+    let sys = &s.mechanism.system;
+    let per_state = 2 * sys.dim() + sys.constraint_count() + 2 * sys.actuators.len() + 12;
+    (s.grid.steps as u64 + 1) * per_state as u64 * 8
+}
+
+/// The memory the system has available (`MemAvailable` of /proc/meminfo), if it says.
+pub fn available_memory() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// Refuses runs whose results would not fit into memory: `total` bytes (the estimate of
+/// [`memory_estimate`] summed over the runs held at once) against 80 % of what is available.
+pub fn check_memory(total: u64, what: &str) -> Result<(), Failure> {
+    let Some(available) = available_memory() else {
+        return Ok(());
+    };
+    if (total as f64) <= 0.8 * available as f64 {
+        return Ok(());
+    }
+    let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+    Err(Failure::Input(format!(
+        "{what} would keep about {:.1} GiB of results in memory, more than the {:.1} GiB available: run fewer settings at once, fewer steps (a larger time.dt or a shorter time.end) or a smaller model",
+        gib(total),
+        gib(available)
+    )))
+}

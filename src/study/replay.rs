@@ -18,7 +18,7 @@ pub fn read_torques(
 ) -> Result<Vec<Vec<f64>>, Failure> {
     let name = file.display().to_string();
     let fail = |m: String| Failure::Input(format!("{name}: {m}"));
-    let text = std::fs::read_to_string(file).map_err(|e| fail(format!("cannot read: {e}")))?;
+    let text = crate::scenario::read_input(file).map_err(|e| fail(format!("cannot read: {e}")))?;
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .from_reader(text.as_bytes());

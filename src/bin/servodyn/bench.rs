@@ -25,6 +25,10 @@ pub fn bench(
         println!("{line}");
         return Ok(());
     }
+    // The servo scenarios must load before the chain cases are timed.
+    for file in &servo {
+        servodyn::scenario::load(file, &[])?;
+    }
     let exe = std::env::current_exe()
         .map_err(|e| Failure::Run(format!("cannot find the servodyn executable: {e}")))?;
     println!(
@@ -51,10 +55,11 @@ pub fn bench(
             .output()
             .map_err(|e| Failure::Run(format!("cannot run a bench case: {e}")))?;
         if !out.status.success() {
+            let stderr = String::from_utf8_lossy(&out.stderr);
             return Err(Failure::Run(format!(
                 "bench case {}: {}",
                 args.join(" "),
-                String::from_utf8_lossy(&out.stderr).trim()
+                stderr.trim().trim_start_matches("error: ")
             )));
         }
         let line = String::from_utf8_lossy(&out.stdout);

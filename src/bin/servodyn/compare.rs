@@ -9,7 +9,7 @@ use servodyn::output::figures::{
 use servodyn::scenario::Scenario;
 use servodyn::study::settings::{Setting, Sweep, TorqueLimit, comparison_settings};
 use servodyn::study::text::{model_lines, summary_table};
-use servodyn::study::{Completed, Failure, labelled, run_observed};
+use servodyn::study::{Completed, Failure, check_memory, labelled, memory_estimate, run_observed};
 
 use crate::out::{OutputOptions, Progress, load, publish, stage, write};
 
@@ -33,6 +33,7 @@ pub struct CompareOptions {
 fn build_settings(
     base: &Scenario,
     opts: &CompareOptions,
+    quiet: bool,
 ) -> Result<(Vec<Setting>, Vec<Scenario>), Failure> {
     let sweeps: Vec<Sweep> = opts
         .sweeps
@@ -65,6 +66,19 @@ fn build_settings(
             .iter_mut()
             .for_each(|s| s.label.push_str(", limited"));
         settings.extend(twins);
+    }
+    // Before anything is built: the results of all settings must fit into memory.
+    let total = memory_estimate(base) * settings.len() as u64;
+    check_memory(
+        total,
+        &format!("the comparison of {} settings", settings.len()),
+    )?;
+    if settings.len() > 100 && !quiet {
+        eprintln!(
+            "compare: {} settings, about {} MiB of results",
+            settings.len(),
+            total >> 20
+        );
     }
     let scenarios = settings
         .par_iter()
@@ -160,12 +174,24 @@ pub fn compare(
     output: OutputOptions,
 ) -> Result<(), Failure> {
     let base = load(path, &opts.set, &opts.limits)?;
-    // --jobs threads for the builds, the runs and the figures.
+    // --jobs threads for the builds, the runs and the figures, at most one per core.
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if opts.jobs > cores && !output.quiet {
+        eprintln!(
+            "warning: --jobs {} is more than the {cores} cores here; using {cores}",
+            opts.jobs
+        );
+    }
+    let jobs = if opts.jobs == 0 {
+        cores
+    } else {
+        opts.jobs.min(cores)
+    };
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.jobs)
+        .num_threads(jobs)
         .build()
-        .map_err(|e| Failure::Run(format!("cannot start {} worker threads: {e}", opts.jobs)))?;
-    let (settings, scenarios) = pool.install(|| build_settings(&base, opts))?;
+        .map_err(|e| Failure::Run(format!("cannot start {jobs} worker threads: {e}")))?;
+    let (settings, scenarios) = pool.install(|| build_settings(&base, opts, output.quiet))?;
     let staged = stage(out, output)?;
     let outcomes = pool.install(|| run_all(&settings, scenarios, output.quiet));
     let failed: Vec<String> = outcomes

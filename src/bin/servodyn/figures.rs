@@ -16,6 +16,8 @@ use servodyn::scenario::{self, Scenario};
 use servodyn::study::settings::{Setting, comparison_settings, damping_values};
 use servodyn::study::{Completed, Failure, run_observed};
 
+use crate::out::OutputOptions;
+
 /// A recipe file: the figures to draw.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -216,12 +218,24 @@ fn draw(f: &FigureSpec, path: &Path, runs: &[(&RunSpec, &str, &Completed)]) -> R
 
 /// `servodyn figures`: every figure of the recipe, its distinct runs computed once (in
 /// parallel), the figures drawn in parallel.
-pub fn figures(recipe: &Path, out: &Path) -> Result<Vec<PathBuf>, Failure> {
+pub fn figures(recipe: &Path, out: &Path, opts: OutputOptions) -> Result<Vec<PathBuf>, Failure> {
     let name = recipe.display();
-    let text = std::fs::read_to_string(recipe)
+    let text = servodyn::scenario::read_input(recipe)
         .map_err(|e| Failure::Input(format!("{name}: cannot read: {e}")))?;
     let recipe_spec: Recipe =
         toml::from_str(&text).map_err(|e| Failure::Input(format!("{name}: {e}")))?;
+    if !opts.force
+        && let Some(f) = recipe_spec
+            .figure
+            .iter()
+            .find(|f| out.join(&f.file).exists())
+    {
+        return Err(Failure::Output(format!(
+            "{} already exists: give --force to draw the figures of {name} over those in {}",
+            out.join(&f.file).display(),
+            out.display()
+        )));
+    }
     let dir = recipe.parent().unwrap_or(Path::new("."));
     let mut distinct: Vec<RunSpec> = Vec::new();
     for run in recipe_spec.figure.iter().flat_map(|f| &f.runs) {

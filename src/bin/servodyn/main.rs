@@ -191,14 +191,19 @@ origin, under gravity, without friction; at rest, straight, at 45° from the dow
 problem of that scenario as a case, e.g. --servo trajectories/three_bar.toml."
     )]
     Bench {
-        /// Chain sizes N, comma separated.
-        #[arg(long, value_delimiter = ',', default_value = "3,10,30,100,300,1000")]
+        /// Chain sizes N (1 to 100000), comma separated.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "3,10,30,100,300,1000",
+            value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000)
+        )]
         sizes: Vec<usize>,
         /// A scenario to time as a servo case (repeatable).
         #[arg(long, value_name = "FILE")]
         servo: Vec<PathBuf>,
         /// Factorisation: auto, dense or sparse.
-        #[arg(long, default_value = "auto")]
+        #[arg(long, default_value = "auto", value_parser = ["auto", "dense", "sparse"])]
         solver: String,
         /// Run one chain case in this process (used by bench itself).
         #[arg(long, hide = true)]
@@ -278,7 +283,7 @@ fn main() -> ExitCode {
             one,
             one_servo,
         } => bench::bench(sizes, servo, solver, one, one_servo),
-        Command::Figures { recipe, out } => figures::figures(&recipe, &out).map(|written| {
+        Command::Figures { recipe, out } => figures::figures(&recipe, &out, opts).map(|written| {
             for p in written {
                 println!("wrote {}", p.display());
             }

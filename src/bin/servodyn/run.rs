@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use servodyn::study::text::model_lines;
-use servodyn::study::{Failure, run_observed};
+use servodyn::study::{Failure, check_memory, memory_estimate, run_observed};
 
 use crate::out::{OutputOptions, Progress, load, publish, stage, write};
 
@@ -17,6 +17,7 @@ pub fn run(
     opts: OutputOptions,
 ) -> Result<(), Failure> {
     let scenario = load(path, set, limits)?;
+    check_memory(memory_estimate(&scenario), "the run")?;
     let staged = stage(out, opts)?;
     let bar = Progress::new(
         scenario.grid.steps,
