@@ -7,7 +7,7 @@ use super::Failure;
 use crate::math::num;
 use crate::model::mechanism::Mechanism;
 use crate::scenario::overrides::parse_value;
-use crate::scenario::{Scenario, set_value};
+use crate::scenario::{Scenario, resolve_key, set_value};
 
 /// One swept key and its values (as written, for labels, and as TOML values).
 #[derive(Debug, Clone, PartialEq)]
@@ -177,6 +177,18 @@ pub fn comparison_settings(
             "{}: nothing to compare: give --damping D,D,… or --sweep KEY=V1,V2,… (or a [compare] section in the scenario)",
             base.file
         )));
+    }
+    for (i, sweep) in sweeps.iter().enumerate() {
+        let key = resolve_key(&base.table, &sweep.key);
+        if let Some(other) = sweeps[..i]
+            .iter()
+            .find(|o| resolve_key(&base.table, &o.key) == key)
+        {
+            return Err(Failure::Input(format!(
+                "--sweep {}: the key `{key}` is swept twice (also by --sweep {}); give all its values in one sweep",
+                sweep.arg, other.arg
+            )));
+        }
     }
     let mut dims = Vec::new();
     if !damping.is_empty() {
