@@ -64,9 +64,11 @@ fn run_about() -> String {
 [N m on a joint angle, N on a slide]; the torque of a step is constant over the step.\n\n\
 Prints a summary: Newton iterations, energy residual, constraint and servo errors, peak and RMS \
 torque per actuator, input work, dissipated energy, final joint coordinates (angles in rad and \
-degrees, slides in m). Every file is written through a temporary file that is renamed into \
-place. A run that fails part-way writes its results up to the failure and PARTIAL.txt with the \
-error, and exits with code 4.\n\n\
+degrees, slides in m). DIR is written as a unit: the results go into a fresh directory beside \
+it that is renamed into place at the end (with --force replacing the old DIR whole), a lock \
+refuses a second writer, and leftovers of a killed run are removed by the next one. A run that \
+fails part-way publishes its results up to the failure with PARTIAL.txt (the error), and exits \
+with code 4.\n\n\
 Torque limits (scenario key `limit` of an actuator, or --torque-limit): each step keeps the \
 mechanism's equations exact and the torques within their limits, and follows the servo path as \
 closely as the limits allow (least squares, weighted by the servo's `weight`). torques.csv then \
