@@ -667,5 +667,9 @@ fn the_command_line_fuzzed_never_panics_or_hangs() {
         );
         count += 1;
     }
+    eprintln!(
+        "command-line fuzz: {count} invocations in {:.1} s",
+        started.elapsed().as_secs_f64()
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
