@@ -102,29 +102,47 @@ fn default_holds(cx: &Context) -> Vec<Hold> {
     holds
 }
 
-/// The held quantities: as listed, or the default ones.
+/// The held quantities: as listed (a body's orientation by those of its equations that the
+/// constraints, the servo equations and the holds before it leave free), or the default ones.
 fn holds(spec: &StartSpec, cx: &Context) -> Result<Vec<Hold>, ScenarioError> {
     let Some(names) = &spec.hold else {
         return Ok(default_holds(cx));
+    };
+    let mut basis = Vec::new();
+    for row in start_rows(cx) {
+        extend_orthonormal(&mut basis, row);
+    }
+    let mut free = |h: &Hold| {
+        let mut g = vec![0.0; cx.sys.dim()];
+        h.function.add_gradient(&cx.q0, 1.0, &mut g);
+        extend_orthonormal(&mut basis, g)
     };
     let mut holds = Vec::new();
     for (i, name) in names.iter().enumerate() {
         if names[..i].contains(name) {
             return Err(cx.err("start.hold", format!("`{name}` is held twice")));
         }
-        if let Some(a) = cx.mech.coordinate(name) {
-            holds.push(Hold {
+        let candidates = if let Some(a) = cx.mech.coordinate(name) {
+            vec![Hold {
                 name: name.clone(),
                 function: Quadratic::coordinate(a.coordinate, 1.0),
-            });
+            }]
         } else if let Ok(Some(body)) = cx.body("start.hold", name) {
-            holds.extend(orientation_holds(name, body, cx));
+            orientation_holds(name, body, cx)
         } else {
             return Err(cx.err(
                 "start.hold",
                 format!("`{name}` is neither a joint with an augmented coordinate nor a body"),
             ));
+        };
+        let kept: Vec<Hold> = candidates.into_iter().filter(|h| free(h)).collect();
+        if kept.is_empty() {
+            return Err(cx.err(
+                "start.hold",
+                format!("`{name}` is fixed already by the joints, the servo equations and the holds before it: hold something else, or nothing"),
+            ));
         }
+        holds.extend(kept);
     }
     Ok(holds)
 }
