@@ -1,13 +1,25 @@
-//! The torque-limited BEM step (actuators with bounds, issue "torque bounds").
+//! The torque-limited BEM step (actuators with bounds).
 //!
 //! The mechanism's BEM equations (dynamics, joint and internal constraints) hold exactly, the
 //! torques stay within their limits, and the servo equations are met as closely as possible:
-//! min Σ w² |Φ_C(q_{n+1}, t_{n+1})|². Each iteration linearises the step at the current
-//! iterate. With the dynamics block F of the Newton matrix, the dynamics rows give
-//! δy = a + S δμ (a = −F⁻¹ r_D, S = −F⁻¹ A_μ) for y = [q, λ̄], and the servo rows become
-//! e + H δμ (e = r_S + C a, H = C S). The torques then solve the box QP
-//! min ½ |W(e + H δμ)|², lo − μ ≤ δμ ≤ hi − μ ([`crate::math::boxqp`]). Where no bound is active its
-//! solution is the Newton step, so an unsaturated step is the ordinary one.
+//! min φ(μ) = ½ Σ w² |Φ_C(q_{n+1}(μ), t_{n+1})|² over lo ≤ μ ≤ hi, where q_{n+1}(μ), λ̄(μ)
+//! solve the dynamics rows for the torques μ. The method works in the torques (a
+//! reduced-space, projected Gauss-Newton method with a line search on φ):
+//! - for given μ, Newton's method (with backtracking on the residual) solves the dynamics
+//!   rows R_D(y, μ) = 0 for y = [q, λ̄];
+//! - at that solution, with the dynamics block F of the Newton matrix, δy = S δμ
+//!   (S = −F⁻¹ A_μ) and the servo residual e = Φ_C changes by H δμ (H = C S, C the servo rows
+//!   of the Newton matrix); the torques' step solves the box QP
+//!   min ½ |W(e + H δμ)|², lo − μ ≤ δμ ≤ hi − μ ([`crate::math::boxqp`]);
+//! - the step is halved until φ falls by 1e-4 of the decrease the QP predicts, the dynamics
+//!   solved anew for every trial;
+//! - the step has converged when the QP's step or its predicted decrease is at rounding, or
+//!   the path is met to rounding: the projected gradient of φ vanishes, which is the
+//!   optimality condition of the problem.
+//!
+//! When φ cannot be lowered further although the predicted decrease is not at rounding, the
+//! error names the actuators at their bounds and the servo error. The ordinary step is kept
+//! whenever its torques are within their limits ([`BemStepper::step`]).
 
 // Index loops mirror the block-matrix formulas above.
 #![allow(clippy::needless_range_loop)]
@@ -79,8 +91,234 @@ fn torque_qp(
     }
 }
 
+/// The update of all unknowns [q, λ̄, μ] from the solved dynamics `sol` = [a, S] and the QP's
+/// torque step: δy = a + S δμ, and δμ landing exactly on an active bound.
+fn full_step(
+    sol: &DenseMatrix,
+    dmu: &[f64],
+    active: &[Bound],
+    bounds: &[[f64; 2]],
+    mu: &[f64],
+) -> Vec<f64> {
+    let (ny, k) = (sol.rows, mu.len());
+    let mut step: Vec<f64> = (0..ny)
+        .map(|c| sol.get(c, 0) + (0..k).map(|j| sol.get(c, j + 1) * dmu[j]).sum::<f64>())
+        .collect();
+    step.extend((0..k).map(|j| match active[j] {
+        Bound::Lower => bounds[j][0] - mu[j],
+        Bound::Upper => bounds[j][1] - mu[j],
+        Bound::Free => dmu[j],
+    }));
+    step
+}
+
+/// The secant (one-column Anderson) step of the torque iteration μ ← μ + g(μ), from the
+/// current torques `mu` with their QP step `g` and the previous ones: μ + g − γ (Δμ + Δg) − μ
+/// with γ = Δgᵀg / Δgᵀ Δg, exact where g is linear along Δμ; `None` without a usable Δg.
+fn secant_step(mu: &[f64], g: &[f64], mu0: &[f64], g0: &[f64]) -> Option<Vec<f64>> {
+    let dg: Vec<f64> = g.iter().zip(g0).map(|(a, b)| a - b).collect();
+    let dmu: Vec<f64> = mu.iter().zip(mu0).map(|(a, b)| a - b).collect();
+    let dd: f64 = dg.iter().map(|x| x * x).sum();
+    if dd <= 1e-300 || !dd.is_finite() {
+        return None;
+    }
+    let gamma = dg.iter().zip(g).map(|(a, b)| a * b).sum::<f64>() / dd;
+    Some(
+        (0..g.len())
+            .map(|i| g[i] - gamma * (dmu[i] + dg[i]))
+            .collect(),
+    )
+}
+
+/// φ = ½ Σ w² e² of a servo residual.
+fn merit(e: &[f64], weights: &[f64]) -> f64 {
+    0.5 * e
+        .iter()
+        .zip(weights)
+        .map(|(e, w)| w * w * e * e)
+        .sum::<f64>()
+}
+
+/// The actuators at their bounds, for messages.
+fn at_bounds(active: &[Bound], names: &[String], bounds: &[[f64; 2]]) -> String {
+    let at: Vec<String> = active
+        .iter()
+        .zip(names)
+        .zip(bounds)
+        .filter_map(|((b, name), [lo, hi])| match b {
+            Bound::Lower => Some(format!("`{name}` at its lower bound {lo}")),
+            Bound::Upper => Some(format!("`{name}` at its upper bound {hi}")),
+            Bound::Free => None,
+        })
+        .collect();
+    if at.is_empty() {
+        "no actuator at a bound".into()
+    } else {
+        at.join(", ")
+    }
+}
+
+/// A torque step to search along: the full step of all unknowns, the bounds, the servo
+/// weights, φ where it starts and the decrease the QP predicts for it.
+struct Along<'a> {
+    step: &'a [f64],
+    bounds: &'a [[f64; 2]],
+    weights: &'a [f64],
+    phi: f64,
+    predicted: f64,
+}
+
+/// The decrease of φ the QP predicts for the torque step δμ: −(qᵀδμ + ½ δμᵀ P δμ).
+fn predicted_decrease(qp: &BoxQp, dmu: &[f64]) -> f64 {
+    let k = dmu.len();
+    -(0..k)
+        .map(|i| {
+            let p: f64 = (0..k).map(|j| qp.p.get(i, j) * dmu[j]).sum();
+            qp.q[i] * dmu[i] + 0.5 * dmu[i] * p
+        })
+        .sum::<f64>()
+}
+
 impl BemStepper<'_> {
-    /// The torque-limited step (module documentation), from the guesses for q_{n+1}, λ̄, μ.
+    /// Newton's method on the dynamics rows with the torques x[n + m..] held, each step
+    /// halved until the scaled residual falls: the residual and its norm at the solution, or
+    /// `None` when it does not converge.
+    fn solve_dynamics(
+        &mut self,
+        start: &StepStart,
+        x: &mut [f64],
+        a: &mut DenseMatrix,
+        iterations: &mut usize,
+    ) -> Option<(Vec<f64>, f64)> {
+        let (n, ny) = (
+            self.system.dim(),
+            self.system.dim() + self.system.constraint_count(),
+        );
+        let mut r = self.residual(start, x);
+        let mut norm = self.scaled_norm(start, &r[..ny]);
+        let mut previous = f64::INFINITY;
+        // Stagnation at rounding counts only after a full Newton step.
+        let mut full = true;
+        for _ in 0..=self.settings.max_iterations {
+            let level = x[..n].iter().fold(1.0_f64, |m, v| m.max(v.abs()));
+            if !norm.is_finite() {
+                return None;
+            }
+            if norm <= self.settings.tolerance * level
+                || (full
+                    && norm <= self.settings.stagnation_tolerance * level
+                    && norm > 0.1 * previous)
+            {
+                return Some((r, norm));
+            }
+            previous = norm;
+            self.assemble_matrix(start, x, a);
+            let (f, rhs) = dynamics_system(a, &r, ny, 0);
+            let d = self.solver.solve_columns(&f, &rhs)?;
+            let mut alpha = 1.0;
+            loop {
+                let mut trial = x.to_vec();
+                for c in 0..ny {
+                    trial[c] += alpha * d.get(c, 0);
+                }
+                let rt = self.residual(start, &trial);
+                let nt = self.scaled_norm(start, &rt[..ny]);
+                if nt < norm || alpha < 1e-3 {
+                    x.copy_from_slice(&trial);
+                    (r, norm) = (rt, nt);
+                    full = alpha == 1.0;
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            *iterations += 1;
+        }
+        None
+    }
+
+    /// The unknowns after the torque step `along.step` (the secant step), the dynamics
+    /// predicted through `sol` = [a, S] and solved: kept if φ falls.
+    fn secant_trial(
+        &mut self,
+        start: &StepStart,
+        x: &[f64],
+        a: &mut DenseMatrix,
+        sol: &DenseMatrix,
+        along: &Along,
+        inner: &mut usize,
+    ) -> Option<(Vec<f64>, Vec<f64>, f64)> {
+        let (ny, dmu) = (sol.rows, along.step);
+        let mut trial = x.to_vec();
+        for c in 0..ny {
+            let s: f64 = (0..dmu.len()).map(|j| sol.get(c, j + 1) * dmu[j]).sum();
+            trial[c] += sol.get(c, 0) + s;
+        }
+        for (j, [lo, hi]) in along.bounds.iter().enumerate() {
+            trial[ny + j] = (trial[ny + j] + dmu[j]).clamp(*lo, *hi);
+        }
+        let (rt, nt) = self.solve_dynamics(start, &mut trial, a, inner)?;
+        (merit(&rt[ny..], along.weights) < along.phi).then_some((trial, rt, nt))
+    }
+
+    /// The step along `along.step` halved until φ falls by 1e-4 of the predicted decrease
+    /// (down to 1e-6 of it): the new unknowns, their residual and its norm.
+    fn line_search(
+        &mut self,
+        start: &StepStart,
+        x: &[f64],
+        a: &mut DenseMatrix,
+        along: &Along,
+        inner: &mut usize,
+    ) -> Option<(Vec<f64>, Vec<f64>, f64)> {
+        let ny = self.system.dim() + self.system.constraint_count();
+        let mut alpha = 1.0;
+        while alpha >= 1e-6 {
+            let mut trial = x.to_vec();
+            for (t, d) in trial.iter_mut().zip(along.step) {
+                *t += alpha * d;
+            }
+            for (t, [lo, hi]) in trial[ny..].iter_mut().zip(along.bounds) {
+                *t = t.clamp(*lo, *hi);
+            }
+            if let Some((rt, nt)) = self.solve_dynamics(start, &mut trial, a, inner)
+                && merit(&rt[ny..], along.weights) <= along.phi - 1e-4 * alpha * along.predicted
+            {
+                return Some((trial, rt, nt));
+            }
+            alpha *= 0.5;
+        }
+        None
+    }
+
+    /// The dynamics solved for the clamped torques of `x`, from its q and λ̄ or, when Newton
+    /// fails from there (the unbounded step can be far off), from the constant-velocity
+    /// prediction q_n + Δt v_n and from q_n.
+    fn start_dynamics(
+        &mut self,
+        start: &StepStart,
+        x: &mut [f64],
+        a: &mut DenseMatrix,
+        inner: &mut usize,
+    ) -> Option<(Vec<f64>, f64)> {
+        let n = self.system.dim();
+        let tried = x.to_vec();
+        if let Some(found) = self.solve_dynamics(start, x, a, inner) {
+            return Some(found);
+        }
+        for h in [start.dt, 0.0] {
+            x.copy_from_slice(&tried);
+            for i in 0..n {
+                x[i] = start.q[i] + h * start.v[i];
+            }
+            if let Some(found) = self.solve_dynamics(start, x, a, inner) {
+                return Some(found);
+            }
+        }
+        None
+    }
+
+    /// The torque-limited step (module documentation), from the guesses for q_{n+1}, λ̄, μ
+    /// (the torques clamped to their bounds first).
     pub fn limited_step(
         &mut self,
         start: &StepStart,
@@ -88,15 +326,43 @@ impl BemStepper<'_> {
         lambda_guess: &[f64],
         mu_guess: &[f64],
     ) -> Result<StepSolution, StepError> {
+        let bounds: Vec<[f64; 2]> = self.system.actuators.iter().map(|a| a.bounds()).collect();
+        let mut x: Vec<f64> = q_guess.iter().chain(lambda_guess).copied().collect();
+        x.extend(
+            mu_guess
+                .iter()
+                .zip(&bounds)
+                .map(|(u, [lo, hi])| u.clamp(*lo, *hi)),
+        );
+        let mut a = std::mem::replace(&mut self.matrix, DenseMatrix::zeros(0, 0));
+        if a.rows != x.len() {
+            a = DenseMatrix::zeros(x.len(), x.len());
+        }
+        let result = self.limited_iterations(start, &mut x, &mut a, &bounds);
+        self.matrix = a;
+        result
+    }
+
+    /// The outer (torque) iterations of the limited step from `x`, its torques within bounds.
+    fn limited_iterations(
+        &mut self,
+        start: &StepStart,
+        x: &mut Vec<f64>,
+        a: &mut DenseMatrix,
+        bounds: &[[f64; 2]],
+    ) -> Result<StepSolution, StepError> {
         let sys = self.system;
-        let (n, m, k) = (sys.dim(), sys.constraint_count(), sys.actuators.len());
-        let ny = n + m;
-        let mut x: Vec<f64> = q_guess
+        let (n, ny, k) = (
+            sys.dim(),
+            sys.dim() + sys.constraint_count(),
+            sys.actuators.len(),
+        );
+        let weights: Vec<f64> = sys
+            .servos
             .iter()
-            .chain(lambda_guess)
-            .chain(mu_guess)
-            .copied()
+            .flat_map(|s| std::iter::repeat_n(s.weight(), s.rows()))
             .collect();
+        let names: Vec<String> = sys.actuators.iter().map(|a| a.name.clone()).collect();
         let fail = |iterations, residual, reason: String| StepError {
             step: start.step,
             time: start.t + start.dt,
@@ -104,91 +370,112 @@ impl BemStepper<'_> {
             residual,
             reason,
         };
-        let weights: Vec<f64> = sys
-            .servos
-            .iter()
-            .flat_map(|s| std::iter::repeat_n(s.weight(), s.rows()))
-            .collect();
-        let bounds: Vec<[f64; 2]> = sys.actuators.iter().map(|a| a.bounds()).collect();
+        let mut inner = 0;
+        let mut history: Option<(Vec<f64>, Vec<f64>)> = None;
         let mut previous_active: Option<Vec<Bound>> = None;
-        let mut last_dmu = f64::INFINITY;
-        let mut previous_norm = f64::INFINITY;
-        let mut a = std::mem::replace(&mut self.matrix, DenseMatrix::zeros(0, 0));
-        if a.rows != ny + k {
-            a = DenseMatrix::zeros(ny + k, ny + k);
-        }
-        let result = (|| {
-            for iteration in 0..=self.settings.max_iterations {
-                let r = self.residual(start, &x);
-                let norm = self.scaled_norm(start, &r[..ny]);
-                if !norm.is_finite() {
-                    return Err(fail(
-                        iteration,
-                        norm,
-                        "non-finite residual in the torque-limited step".into(),
-                    ));
-                }
-                let level = x[..n].iter().fold(1.0_f64, |m, v| m.max(v.abs()));
-                let mu_scale = x[ny..].iter().fold(1.0_f64, |m, v| m.max(v.abs()));
-                let dynamics_converged = norm <= self.settings.tolerance * level
-                    || (norm <= self.settings.stagnation_tolerance * level
-                        && norm > 0.1 * previous_norm);
-                previous_norm = norm;
-                if let Some(active) = &previous_active
-                    && dynamics_converged
-                    && last_dmu <= 1e-11 * mu_scale
-                {
-                    return Ok(StepSolution::from_unknowns(
-                        start,
-                        &x,
-                        (n, ny - n),
-                        active.iter().map(|b| *b != Bound::Free).collect(),
-                        (iteration, iteration),
-                        (norm, &r),
-                    ));
-                }
-                if iteration == self.settings.max_iterations {
-                    return Err(fail(
-                        iteration,
-                        norm,
-                        "the torque-limited step did not converge".into(),
-                    ));
-                }
-                self.assemble_matrix(start, &x, &mut a);
-                let (f, rhs) = dynamics_system(&a, &r, ny, k);
-                let Some(sol) = self.solver.solve_columns(&f, &rhs) else {
-                    return Err(fail(
-                        iteration,
-                        norm,
-                        "singular dynamics matrix in the torque-limited step".into(),
-                    ));
-                };
-                let qp = torque_qp(&a, &r, &sol, &weights, &bounds, &x[ny..]);
-                let solved = qp
-                    .solve()
-                    .map_err(|e| fail(iteration, norm, format!("torque-limit QP failed ({e})")))?;
-                for c in 0..ny {
-                    let d = sol.get(c, 0)
-                        + (0..k).map(|j| sol.get(c, j + 1) * solved.x[j]).sum::<f64>();
-                    x[c] += d;
-                }
-                for j in 0..k {
-                    // Land exactly on an active bound.
-                    x[ny + j] = match solved.active[j] {
-                        Bound::Lower => bounds[j][0],
-                        Bound::Upper => bounds[j][1],
-                        Bound::Free => x[ny + j] + solved.x[j],
-                    };
-                }
-                last_dmu = solved.x.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-                if previous_active.as_ref() != Some(&solved.active) {
-                    last_dmu = f64::INFINITY;
-                }
-                previous_active = Some(solved.active);
+        let Some((mut r, mut norm)) = self.start_dynamics(start, x, a, &mut inner) else {
+            return Err(fail(
+                inner,
+                f64::NAN,
+                "the dynamics do not converge with the torques at their limits".into(),
+            ));
+        };
+        for outer in 0..self.settings.max_iterations {
+            self.assemble_matrix(start, x, a);
+            let (f, rhs) = dynamics_system(a, &r, ny, k);
+            let Some(sol) = self.solver.solve_columns(&f, &rhs) else {
+                return Err(fail(
+                    inner,
+                    norm,
+                    "the dynamics matrix is singular with the torques at their limits (a singular configuration of the mechanism off its path): the step cannot go on within the limits".into(),
+                ));
+            };
+            let qp = torque_qp(a, &r, &sol, &weights, bounds, &x[ny..]);
+            let solved = qp
+                .solve()
+                .map_err(|e| fail(inner, norm, format!("torque-limit QP failed ({e})")))?;
+            let step = full_step(&sol, &solved.x, &solved.active, bounds, &x[ny..]);
+            let predicted = predicted_decrease(&qp, &step[ny..]);
+            let phi = merit(&r[ny..], &weights);
+            let mu_scale = x[ny..].iter().fold(1.0_f64, |m, v| m.max(v.abs()));
+            let size = step[ny..].iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+            let level = x[..n].iter().fold(1.0_f64, |m, v| m.max(v.abs()));
+            let done = |x: &[f64], r: &[f64], norm: f64, inner: usize| {
+                let saturated = solved.active.iter().map(|b| *b != Bound::Free).collect();
+                Ok(StepSolution::from_unknowns(
+                    start,
+                    x,
+                    (n, ny - n),
+                    saturated,
+                    (outer + 1, outer + 1 + inner),
+                    (norm, r),
+                ))
+            };
+            // φ is known to the rounding of the servo residual, about 1e-14 of the coordinates:
+            // a predicted decrease below that is no decrease.
+            let rounding = 1e-14 * level;
+            let noise = (2.0 * phi).sqrt() * rounding + rounding * rounding;
+            // Optimal: no torque step left, or no decrease left beyond rounding.
+            if size <= 1e-11 * mu_scale || predicted <= noise {
+                return done(x, &r, norm, inner);
             }
-            unreachable!("the loop returns")
-        })();
-        self.matrix = a;
-        result
+            // Where the servo residual is large, the torque steps oscillate and shrink only
+            // linearly: an Anderson-accelerated step (over the steps of one active set) is
+            // tried first, the line search along the QP's step if it does not lower φ.
+            let g: Vec<f64> = step[ny..].to_vec();
+            if previous_active.as_ref() != Some(&solved.active) {
+                history = None;
+            }
+            previous_active = Some(solved.active.clone());
+            let fast = history
+                .as_ref()
+                .and_then(|(mu0, g0): &(Vec<f64>, Vec<f64>)| secant_step(&x[ny..], &g, mu0, g0));
+            history = Some((x[ny..].to_vec(), g.clone()));
+            let tried = fast.is_some();
+            let mut accepted = fast.and_then(|dmu| {
+                let along = Along {
+                    step: &dmu,
+                    bounds,
+                    weights: &weights,
+                    phi,
+                    predicted,
+                };
+                self.secant_trial(start, x, a, &sol, &along, &mut inner)
+            });
+            if tried && accepted.is_none() {
+                history = None;
+            }
+            if accepted.is_none() {
+                let along = Along {
+                    step: &step,
+                    bounds,
+                    weights: &weights,
+                    phi,
+                    predicted,
+                };
+                accepted = self.line_search(start, x, a, &along, &mut inner);
+            }
+            let Some((trial, rt, nt)) = accepted else {
+                // No step lowers φ: optimal to rounding, or the limits hold the path off.
+                if predicted <= 1e3 * noise {
+                    return done(x, &r, norm, inner);
+                }
+                let e = r[ny..].iter().map(|v| v * v).sum::<f64>().sqrt();
+                return Err(fail(
+                    inner,
+                    norm,
+                    format!(
+                        "with {} the servo error ({e:.3e} m) cannot be lowered although the optimality conditions do not hold (predicted decrease {predicted:.3e} of {phi:.3e}); the limits leave the step without a solution here",
+                        at_bounds(&solved.active, &names, bounds)
+                    ),
+                ));
+            };
+            (*x, r, norm) = (trial, rt, nt);
+        }
+        Err(fail(
+            inner,
+            norm,
+            "the torque-limited step did not converge".into(),
+        ))
     }
 }
