@@ -20,6 +20,10 @@ pub struct ActuatorStats {
     pub saturated_time: f64,
     /// The unit of its load: `N m` on an angle, `N` on a slide or a particle coordinate.
     pub unit: &'static str,
+    /// The drive's gear ratio r (1 without a drive).
+    pub gear: f64,
+    /// max |r ΔΘ/Δt| over the steps, the motor's peak rate.
+    pub motor_speed: f64,
 }
 
 /// The summary of a run.
@@ -108,6 +112,16 @@ impl Summary {
                     limit: a.limit,
                     saturated_time: saturated_steps as f64 * dt,
                     unit: mech.load_unit(a.coordinate),
+                    gear: a.gear,
+                    motor_speed: traj
+                        .q
+                        .windows(2)
+                        .zip(traj.energy.windows(2))
+                        .map(|(q, e)| {
+                            (a.gear * (q[1][a.coordinate] - q[0][a.coordinate]) / (e[1].t - e[0].t))
+                                .abs()
+                        })
+                        .fold(0.0, f64::max),
                 }
             })
             .collect();
@@ -184,6 +198,16 @@ impl Summary {
                 ));
             }
             out.push(line);
+            if a.gear != 1.0 {
+                let su = if u == "N m" { "rad/s" } else { "m/s" };
+                out.push(format!(
+                    "motor      {name:<10} peak {:>12.4} {u}   RMS {:>12.4} {u}   speed up to {:.4} {su} (gear {})",
+                    a.peak / a.gear,
+                    a.rms / a.gear,
+                    a.motor_speed,
+                    num(a.gear)
+                ));
+            }
         }
         out.push(format!(
             "final      H = {:.9e} J, A_D = {:.9e} J, W = {:.9e} J (H_0 = {:.9e} J)",

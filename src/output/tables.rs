@@ -153,14 +153,26 @@ pub fn states_table(
 }
 
 /// `torques.csv`: t = t_{n+1/2} and one column per actuator, the torque of step n; with
-/// torque limits also `NAME.saturated` (1 where the actuator sits at a limit, else 0).
+/// torque limits also `NAME.saturated` (1 where the actuator sits at a limit, else 0); for a
+/// drive with a gear ratio r also `NAME.motor_torque` (μ / r) and `NAME.motor_speed`
+/// (r ΔΘ/Δt, the motor's rate over the step).
 pub fn torques_table(mech: &Mechanism, traj: &Trajectory) -> Table {
     let actuators = &mech.system.actuators;
     let limited = actuators.iter().any(|a| a.limit.is_some());
+    let geared: Vec<usize> = (0..actuators.len())
+        .filter(|&j| actuators[j].gear != 1.0)
+        .collect();
     let mut header = vec!["t".to_string()];
     header.extend(actuators.iter().map(|a| a.name.clone()));
     if limited {
         header.extend(actuators.iter().map(|a| format!("{}.saturated", a.name)));
+    }
+    for &j in &geared {
+        let name = &actuators[j].name;
+        header.extend([
+            format!("{name}.motor_torque"),
+            format!("{name}.motor_speed"),
+        ]);
     }
     let rows = traj
         .torques
@@ -168,10 +180,16 @@ pub fn torques_table(mech: &Mechanism, traj: &Trajectory) -> Table {
         .zip(&traj.saturated)
         .enumerate()
         .map(|(n, (mu, sat))| {
-            let mut row = vec![0.5 * (traj.energy[n].t + traj.energy[n + 1].t)];
+            let (e0, e1) = (&traj.energy[n], &traj.energy[n + 1]);
+            let mut row = vec![0.5 * (e0.t + e1.t)];
             row.extend_from_slice(mu);
             if limited {
                 row.extend(sat.iter().map(|&s| if s { 1.0 } else { 0.0 }));
+            }
+            for &j in &geared {
+                let (a, c) = (&actuators[j], actuators[j].coordinate);
+                let rate = (traj.q[n + 1][c] - traj.q[n][c]) / (e1.t - e0.t);
+                row.extend([a.motor_torque(mu[j]), a.gear * rate]);
             }
             row
         })

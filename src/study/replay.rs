@@ -36,7 +36,11 @@ pub fn read_torques(
     }
     let actuators = &mech.system.actuators;
     let names: Vec<&str> = actuators.iter().map(|a| a.name.as_str()).collect();
-    for h in header[1..].iter().filter(|h| !h.ends_with(".saturated")) {
+    for h in header[1..].iter().filter(|h| {
+        ![".saturated", ".motor_torque", ".motor_speed"]
+            .iter()
+            .any(|s| h.ends_with(s))
+    }) {
         if !names.contains(&h.as_str()) {
             return Err(fail(format!(
                 "column `{h}` is not an actuator of the scenario (actuators: {})",

@@ -115,9 +115,17 @@ pub struct Actuator {
     pub coordinate: usize,
     /// Bounds [lo, hi] of the torque, if any.
     pub limit: Option<[f64; 2]>,
+    /// The drive's gear ratio r: the torque at the joint is r times the motor's, the motor
+    /// turns r times as fast (1 without a gear).
+    pub gear: f64,
 }
 
 impl Actuator {
+    /// The motor's torque for the joint torque `mu`: μ / r.
+    pub fn motor_torque(&self, mu: f64) -> f64 {
+        mu / self.gear
+    }
+
     /// The bounds, infinite when there is no limit.
     pub fn bounds(&self) -> [f64; 2] {
         self.limit.unwrap_or([f64::NEG_INFINITY, f64::INFINITY])

@@ -21,6 +21,13 @@ pub struct ActuatorSpec {
     /// Bounds: `limit = 500.0` for ±500 (N m on an angle, N on a slide), or
     /// `limit = [lo, hi]` (either may be ±inf).
     pub limit: Option<LimitSpec>,
+    /// A drive: the gear ratio r (joint torque = r × motor torque; default 1).
+    pub gear: Option<f64>,
+    /// A drive: the rotor's inertia J about its axis, seen at the joint as J r² (kinetic
+    /// energy ½ J (r θ̇)², part of H).
+    pub rotor_inertia: Option<f64>,
+    /// Instead of `limit`: the bounds of the motor's torque, r times them at the joint.
+    pub motor_limit: Option<LimitSpec>,
 }
 
 /// A symmetric limit ±L or a range [lo, hi].
@@ -70,15 +77,35 @@ fn driven(a: &ActuatorSpec, cx: &Context) -> Result<(usize, String), ScenarioErr
     }
 }
 
+/// The joint-side bounds [lo, hi]: of `limit`, or r times those of `motor_limit`.
+fn bounds(a: &ActuatorSpec, gear: f64, cx: &Context) -> Result<Option<[f64; 2]>, ScenarioError> {
+    match (&a.limit, &a.motor_limit) {
+        (Some(_), Some(_)) => Err(cx.err(
+            format!("actuators[{}].motor_limit", a.name),
+            "give the bounds once: `limit` at the joint or `motor_limit` at the motor",
+        )),
+        (None, Some(m)) => Ok(
+            limit_bounds(m, &format!("actuators[{}].motor_limit", a.name), cx)?
+                .map(|[lo, hi]| [gear * lo, gear * hi]),
+        ),
+        (l, None) => match l {
+            Some(l) => limit_bounds(l, &format!("actuators[{}].limit", a.name), cx),
+            None => Ok(None),
+        },
+    }
+}
+
 /// The bounds [lo, hi] of a limit: ±L, or a range.
-fn bounds(a: &ActuatorSpec, cx: &Context) -> Result<Option<[f64; 2]>, ScenarioError> {
-    let key = format!("actuators[{}].limit", a.name);
-    match a.limit {
-        None => Ok(None),
-        Some(LimitSpec::Symmetric(l)) => {
+fn limit_bounds(
+    limit: &LimitSpec,
+    key: &str,
+    cx: &Context,
+) -> Result<Option<[f64; 2]>, ScenarioError> {
+    match *limit {
+        LimitSpec::Symmetric(l) => {
             if l.is_nan() || l <= 0.0 {
                 return Err(cx.err(
-                    &key,
+                    key,
                     format!(
                         "a symmetric limit must be a positive number, got {}",
                         num(l)
@@ -87,16 +114,13 @@ fn bounds(a: &ActuatorSpec, cx: &Context) -> Result<Option<[f64; 2]>, ScenarioEr
             }
             Ok(Some([-l, l]))
         }
-        Some(LimitSpec::Range([lo, hi])) => {
+        LimitSpec::Range([lo, hi]) => {
             if lo.is_nan() || hi.is_nan() {
-                return Err(cx.err(
-                    &key,
-                    "the bounds must be numbers (±inf is allowed), got NaN",
-                ));
+                return Err(cx.err(key, "the bounds must be numbers (±inf is allowed), got NaN"));
             }
             if lo > hi {
                 return Err(cx.err(
-                    &key,
+                    key,
                     format!(
                         "the lower bound {} is above the upper bound {}",
                         num(lo),
@@ -118,11 +142,19 @@ pub(crate) fn build(a: &ActuatorSpec, cx: &mut Context) -> Result<(), ScenarioEr
             format!("{what} has two actuators"),
         ));
     }
-    let limit = bounds(a, cx)?;
+    let key = |k: &str| format!("actuators[{}].{k}", a.name);
+    let gear = cx.check.positive(&key("gear"), a.gear.unwrap_or(1.0))?;
+    let rotor = cx
+        .check
+        .non_negative(&key("rotor_inertia"), a.rotor_inertia.unwrap_or(0.0))?;
+    // The rotor turns at r θ̇: its kinetic energy is that of an inertia J r² on θ.
+    cx.sys.mass[coordinate] += rotor * gear * gear;
+    let limit = bounds(a, gear, cx)?;
     cx.sys.actuators.push(Actuator {
         name: a.name.clone(),
         coordinate,
         limit,
+        gear,
     });
     Ok(())
 }

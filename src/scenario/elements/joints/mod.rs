@@ -94,9 +94,12 @@ struct CoordinateSpec {
     torque: Option<f64>,
     /// A constant prescribed force (on a slide) \[N\].
     force: Option<f64>,
+    /// The coordinate's own inertia (a rotor or a carriage moving with it): kg m² on an
+    /// angle, kg on a slide; kinetic energy ½ I θ̇².
+    inertia: Option<f64>,
 }
 
-const COORDINATE_KEYS: [&str; 4] = ["augmented", "friction", "torque", "force"];
+const COORDINATE_KEYS: [&str; 5] = ["augmented", "friction", "torque", "force", "inertia"];
 
 /// Moves the `keys` of `table` into a table of their own.
 fn take_keys(table: &mut toml::Table, keys: &[&str]) -> toml::Table {
@@ -379,12 +382,17 @@ impl Joint {
             ));
         }
         if l.augmented.unwrap_or(true) {
-            self.coordinate = Some(cx.add_joint_coordinate(&self.name, kind));
+            let c = cx.add_joint_coordinate(&self.name, kind);
+            if let Some(i) = l.inertia {
+                cx.sys.mass[c] += cx.check.non_negative(&self.key("inertia"), i)?;
+            }
+            self.coordinate = Some(c);
             return Ok(());
         }
         let present = [
             ("friction", l.friction.is_some()),
             (kind.load(), l.torque.or(l.force).is_some()),
+            ("inertia", l.inertia.is_some()),
         ];
         cx.check.needs_coordinate(&|k| self.key(k), &present)
     }
