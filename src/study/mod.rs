@@ -2,6 +2,7 @@
 //! the replay of a torque table, and the text of reports. Everything is returned, nothing
 //! printed: the command line lives in the binary.
 
+pub mod fastest;
 pub mod replay;
 pub mod settings;
 pub mod text;

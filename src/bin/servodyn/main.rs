@@ -182,6 +182,17 @@ percussion). Ends with a verdict: stable, marginal or unstable."
         /// Override a scenario key (see `run --help`). Repeatable.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Torque limits as for `run` (for --fastest). Repeatable.
+        #[arg(
+            long = "torque-limit",
+            value_name = "[NAME=]L|LO:HI",
+            allow_hyphen_values = true
+        )]
+        torque_limit: Vec<String>,
+        /// Find the shortest duration of the servo paths (their timing scaled, their shape
+        /// kept) at which every torque stays within its limits, by bisection over full runs.
+        #[arg(long)]
+        fastest: bool,
     },
     /// Time the BEM step: an N-link pendulum chain for several N, and a servo problem.
     #[command(
@@ -277,7 +288,12 @@ fn main() -> ExitCode {
             out,
             set,
         } => replay::replay(&scenario, &torques, &out, &set, opts),
-        Command::Check { scenario, set } => replay::check(&scenario, &set),
+        Command::Check {
+            scenario,
+            set,
+            torque_limit,
+            fastest,
+        } => replay::check(&scenario, &set, &torque_limit, fastest),
         Command::Bench {
             sizes,
             servo,

@@ -57,11 +57,26 @@ pub fn replay(
     Ok(())
 }
 
-/// `servodyn check`.
-pub fn check(path: &Path, set: &[String]) -> Result<(), Failure> {
-    let scn = scenario::load(path, set)?;
-    for line in check_lines(&scn)? {
-        println!("{line}");
+/// `servodyn check`; with `fastest`, the shortest path duration within the limits.
+pub fn check(path: &Path, set: &[String], limits: &[String], fastest: bool) -> Result<(), Failure> {
+    let scn = crate::out::load(path, set, limits)?;
+    if !fastest {
+        for line in check_lines(&scn)? {
+            println!("{line}");
+        }
+        return Ok(());
     }
+    let f = servodyn::study::fastest::fastest(&scn)?;
+    println!(
+        "fastest    the path takes {:.4} s as given; within every torque limit it can take {:.4} s ({:.1} % of it), found in {} runs",
+        f.given,
+        f.duration,
+        100.0 * f.duration / f.given,
+        f.runs
+    );
+    println!(
+        "limiting   at {:.4} s (1 % shorter or less): {}",
+        f.infeasible, f.limiting
+    );
     Ok(())
 }
