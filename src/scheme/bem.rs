@@ -416,6 +416,69 @@ impl<'s> BemStepper<'s> {
         }
     }
 
+    /// The Newton direction A⁻¹ r at `x`: the kept factorisation, or a fresh one when
+    /// `refactor` (or when the kept one no longer solves). `state` is (factored,
+    /// factorisations, last_fresh), updated.
+    fn newton_direction(
+        &mut self,
+        start: &StepStart,
+        (x, r): (&[f64], &[f64]),
+        refactor: bool,
+        (factored, factorisations, last_fresh): (&mut bool, &mut usize, &mut bool),
+    ) -> Option<Vec<f64>> {
+        let mut newton = self.newton.take().expect("the Newton matrix is put back");
+        if refactor {
+            *factored = newton.factor(&mut |sink| self.assemble_into(start, x, sink));
+            *factorisations += 1;
+        }
+        let mut dx = if *factored { newton.solve(r) } else { None };
+        if dx.is_none() && !refactor {
+            // A kept factorisation that no longer solves: factorise afresh once.
+            *factored = newton.factor(&mut |sink| self.assemble_into(start, x, sink));
+            *factorisations += 1;
+            *last_fresh = true;
+            dx = if *factored { newton.solve(r) } else { None };
+        }
+        self.newton = Some(newton);
+        self.factored_dt = factored.then_some(start.dt);
+        dx
+    }
+
+    /// The trial point x − s·dx into `trial` (its residual into `rt`), s halved from 1 while
+    /// it does not reduce the residual (steep friction laws make plain Newton overshoot);
+    /// near round-off the full step is taken, and an accelerated step that does not reduce
+    /// the residual is replaced by the chord step. Returns the trial's scaled norm.
+    fn newton_line_search(
+        &self,
+        start: &StepStart,
+        (x, dx): (&[f64], &mut [f64]),
+        (trial, rt): (&mut [f64], &mut [f64]),
+        (norm, level): (f64, f64),
+        accelerated: &mut bool,
+    ) -> f64 {
+        let mut step = 1.0;
+        loop {
+            trial
+                .iter_mut()
+                .zip(x)
+                .zip(dx.iter())
+                .for_each(|((t, xi), d)| *t = xi - step * d);
+            self.residual_into(start, trial, rt);
+            let nt = self.scaled_norm(start, rt);
+            let settled = norm <= self.settings.stagnation_tolerance * level;
+            if nt >= norm && *accelerated {
+                // The accelerated step does not reduce the residual: the chord step.
+                dx.copy_from_slice(self.anderson.chord_step());
+                *accelerated = false;
+                continue;
+            }
+            if nt < norm || settled || step < 1e-4 {
+                return nt;
+            }
+            step *= 0.5;
+        }
+    }
+
     /// Newton's method on the step equations from the guesses for q_{n+1}, λ̄ and μ.
     pub fn newton_step(
         &mut self,
@@ -506,22 +569,13 @@ impl<'s> BemStepper<'s> {
             // an iteration.
             let refactor = !factored
                 || (norm > chord_contraction * previous && (accelerated || !self.anderson.ready()));
-            let mut newton = self.newton.take().expect("the Newton matrix is put back");
-            if refactor {
-                factored = newton.factor(&mut |sink| self.assemble_into(start, &x, sink));
-                factorisations += 1;
-            }
             last_fresh = refactor;
-            let mut dx = if factored { newton.solve(&r) } else { None };
-            if dx.is_none() && !refactor {
-                // A kept factorisation that no longer solves: factorise afresh once.
-                factored = newton.factor(&mut |sink| self.assemble_into(start, &x, sink));
-                factorisations += 1;
-                last_fresh = true;
-                dx = if factored { newton.solve(&r) } else { None };
-            }
-            self.newton = Some(newton);
-            self.factored_dt = factored.then_some(start.dt);
+            let dx = self.newton_direction(
+                start,
+                (&x, &r),
+                refactor,
+                (&mut factored, &mut factorisations, &mut last_fresh),
+            );
             let Some(mut dx) = dx else {
                 return Err(fail(iteration, norm, "singular Newton matrix"));
             };
@@ -532,27 +586,13 @@ impl<'s> BemStepper<'s> {
             accelerated = self.anderson.push(&x, &mut dx, n, multiplier_weight);
             // Full Newton step, halved while it does not reduce the residual (steep friction
             // laws make plain Newton overshoot); near round-off the full step is taken.
-            let mut step = 1.0;
-            let nt = loop {
-                trial
-                    .iter_mut()
-                    .zip(&x)
-                    .zip(&dx)
-                    .for_each(|((t, xi), d)| *t = xi - step * d);
-                self.residual_into(start, &trial, &mut rt);
-                let nt = self.scaled_norm(start, &rt);
-                let settled = norm <= self.settings.stagnation_tolerance * level;
-                if nt >= norm && accelerated {
-                    // The accelerated step does not reduce the residual: the chord step.
-                    dx.copy_from_slice(self.anderson.chord_step());
-                    accelerated = false;
-                    continue;
-                }
-                if nt < norm || settled || step < 1e-4 {
-                    break nt;
-                }
-                step *= 0.5;
-            };
+            let nt = self.newton_line_search(
+                start,
+                (&x, &mut dx),
+                (&mut trial, &mut rt),
+                (norm, level),
+                &mut accelerated,
+            );
             previous = norm;
             std::mem::swap(&mut x, &mut trial);
             std::mem::swap(&mut r, &mut rt);
