@@ -247,14 +247,15 @@ impl BemStepper<'_> {
         along: &Along,
         inner: &mut usize,
     ) -> Option<(Vec<f64>, Vec<f64>, f64)> {
-        let (ny, dmu) = (sol.rows, along.step);
+        let ny = sol.rows;
+        let free = vec![Bound::Free; along.step.len()];
+        let step = full_step(sol, along.step, &free, along.bounds, &x[ny..]);
         let mut trial = x.to_vec();
-        for c in 0..ny {
-            let s: f64 = (0..dmu.len()).map(|j| sol.get(c, j + 1) * dmu[j]).sum();
-            trial[c] += sol.get(c, 0) + s;
+        for (t, d) in trial.iter_mut().zip(&step) {
+            *t += d;
         }
-        for (j, [lo, hi]) in along.bounds.iter().enumerate() {
-            trial[ny + j] = (trial[ny + j] + dmu[j]).clamp(*lo, *hi);
+        for (t, [lo, hi]) in trial[ny..].iter_mut().zip(along.bounds) {
+            *t = t.clamp(*lo, *hi);
         }
         let (rt, nt) = self.solve_dynamics(start, &mut trial, a, inner)?;
         (merit(&rt[ny..], along.weights) < along.phi).then_some((trial, rt, nt))
