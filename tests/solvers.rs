@@ -16,11 +16,14 @@ fn with_solver(name: &str, kind: SolverKind, reuse: bool, kick: bool) -> Traject
     s.newton.solver = kind;
     s.newton.reuse_across_steps = reuse;
     let m = &s.mechanism;
-    let mut v0 = m.v0.clone();
+    let (mut q0, mut v0) = (m.q0.clone(), m.v0.clone());
     if kick {
-        v0.iter_mut().for_each(|v| *v *= 1.0 + f64::EPSILON);
+        // One ulp on every coordinate and velocity (a start at rest has only the former).
+        q0.iter_mut()
+            .chain(v0.iter_mut())
+            .for_each(|v| *v *= 1.0 + f64::EPSILON);
     }
-    simulate(&m.system, m.q0.clone(), v0, s.grid, s.newton).unwrap_or_else(|e| panic!("{e}"))
+    simulate(&m.system, q0, v0, s.grid, s.newton).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn max_gap(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
@@ -72,8 +75,14 @@ fn dense_and_sparse_agree_on_every_shipped_scenario() {
             dq <= (1e-12 * scale).max(5.0 * ulp),
             "{name}: states differ by {dq} (one-ulp sensitivity {ulp})"
         );
-        // Torques at a limit come from the box QP, polished to about 1e-9 (tests/limits.rs).
-        assert!(dt <= 1e-9 * tscale, "{name}: torques differ by {dt}");
+        // Torques at a limit come from the box QP, polished to about 1e-9 (tests/limits.rs);
+        // while a limit holds the path off, the limited steps amplify round-off (the one-ulp
+        // start's torques are the yardstick then).
+        let tulp = max_gap(&d.torques, &kicked.torques);
+        assert!(
+            dt <= (1e-9 * tscale).max(10.0 * tulp),
+            "{name}: torques differ by {dt} (one-ulp sensitivity {tulp})"
+        );
         // Reusing factorisations across steps converges to the same tolerance, so the runs
         // differ by what the tolerance leaves free at every step, amplified by the dynamics:
         // compared over the first 10³ steps (the heavy top: 1e-10 there, 1e-8 after 10⁴).

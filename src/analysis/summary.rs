@@ -20,10 +20,61 @@ pub struct ActuatorStats {
     pub saturated_time: f64,
     /// The unit of its load: `N m` on an angle, `N` on a slide or a particle coordinate.
     pub unit: &'static str,
-    /// The drive's gear ratio r (1 without a drive).
+    /// The motor's figures, for a drive (a gear or an envelope).
+    pub drive: Option<DriveStats>,
+    /// Whether a torque-speed envelope bounds the torque.
+    pub envelope: bool,
+}
+
+/// Peak and RMS of a drive's motor over the run: torque μ / r, speed r ΔΘ/Δt and power
+/// μ ΔΘ/Δt (the actuator's work of a step over Δt).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DriveStats {
+    /// The gear ratio r.
     pub gear: f64,
-    /// max |r ΔΘ/Δt| over the steps, the motor's peak rate.
-    pub motor_speed: f64,
+    /// Peak and RMS of the motor torque.
+    pub torque: [f64; 2],
+    /// Peak and RMS of the motor speed.
+    pub speed: [f64; 2],
+    /// Peak and RMS of the motor power.
+    pub power: [f64; 2],
+}
+
+/// max |x| and sqrt(mean x²).
+fn peak_rms(values: impl Iterator<Item = f64> + Clone) -> [f64; 2] {
+    let count = values.clone().count().max(1) as f64;
+    [
+        values.clone().fold(0.0, |m: f64, x| m.max(x.abs())),
+        (values.map(|x| x * x).sum::<f64>() / count).sqrt(),
+    ]
+}
+
+/// The figures of actuator `j` over the run.
+fn actuator_stats(mech: &Mechanism, traj: &Trajectory, j: usize, dt: f64) -> ActuatorStats {
+    let a = &mech.system.actuators[j];
+    let [peak, rms] = peak_rms(traj.torques.iter().map(|mu| mu[j]));
+    let rates: Vec<f64> = traj
+        .q
+        .windows(2)
+        .zip(traj.energy.windows(2))
+        .map(|(q, e)| (q[1][a.coordinate] - q[0][a.coordinate]) / (e[1].t - e[0].t))
+        .collect();
+    let drive = a.is_drive().then(|| DriveStats {
+        gear: a.gear,
+        torque: [peak / a.gear, rms / a.gear],
+        speed: peak_rms(rates.iter().map(|w| a.gear * w)),
+        power: peak_rms(traj.torques.iter().zip(&rates).map(|(mu, w)| mu[j] * w)),
+    });
+    ActuatorStats {
+        name: a.name.clone(),
+        peak,
+        rms,
+        limit: a.limit,
+        saturated_time: traj.saturated.iter().filter(|s| s[j]).count() as f64 * dt,
+        unit: mech.load_unit(a.coordinate),
+        drive,
+        envelope: a.envelope.is_some(),
+    }
 }
 
 /// The summary of a run.
@@ -95,35 +146,8 @@ impl Summary {
         let iters = &traj.iterations[1..];
         let first = &traj.energy[0];
         let last = traj.energy.last().expect("a run has a first state");
-        let actuators = mech
-            .system
-            .actuators
-            .iter()
-            .enumerate()
-            .map(|(j, a)| {
-                let values = traj.torques.iter().map(|mu| mu[j]);
-                let peak = values.clone().fold(0.0, |m: f64, x| m.max(x.abs()));
-                let ms = values.map(|x| x * x).sum::<f64>() / traj.torques.len().max(1) as f64;
-                let saturated_steps = traj.saturated.iter().filter(|s| s[j]).count();
-                ActuatorStats {
-                    name: a.name.clone(),
-                    peak,
-                    rms: ms.sqrt(),
-                    limit: a.limit,
-                    saturated_time: saturated_steps as f64 * dt,
-                    unit: mech.load_unit(a.coordinate),
-                    gear: a.gear,
-                    motor_speed: traj
-                        .q
-                        .windows(2)
-                        .zip(traj.energy.windows(2))
-                        .map(|(q, e)| {
-                            (a.gear * (q[1][a.coordinate] - q[0][a.coordinate]) / (e[1].t - e[0].t))
-                                .abs()
-                        })
-                        .fold(0.0, f64::max),
-                }
-            })
+        let actuators = (0..mech.system.actuators.len())
+            .map(|j| actuator_stats(mech, traj, j, dt))
             .collect();
         let max_servo_error = (!servos.is_empty()).then(|| {
             servo_errors(servos, traj)
@@ -189,24 +213,20 @@ impl Summary {
                 "torque     {name:<10} peak {:>12.4} {u}   RMS {:>12.4} {u}",
                 a.peak, a.rms
             );
-            if let Some([lo, hi]) = a.limit {
-                line.push_str(&format!(
-                    "   limits [{}, {}] {u}, saturated for {:.4} s",
-                    num(lo),
-                    num(hi),
-                    a.saturated_time
-                ));
+            let bounds = a
+                .limit
+                .map(|[lo, hi]| format!("limits [{}, {}] {u}", num(lo), num(hi)));
+            let bounds = match (bounds, a.envelope) {
+                (Some(b), true) => Some(format!("{b} and the envelope")),
+                (None, true) => Some("the envelope".to_string()),
+                (b, false) => b,
+            };
+            if let Some(b) = bounds {
+                line.push_str(&format!("   {b}, saturated for {:.4} s", a.saturated_time));
             }
             out.push(line);
-            if a.gear != 1.0 {
-                let su = if u == "N m" { "rad/s" } else { "m/s" };
-                out.push(format!(
-                    "motor      {name:<10} peak {:>12.4} {u}   RMS {:>12.4} {u}   speed up to {:.4} {su} (gear {})",
-                    a.peak / a.gear,
-                    a.rms / a.gear,
-                    a.motor_speed,
-                    num(a.gear)
-                ));
+            if let Some(d) = &a.drive {
+                out.extend(drive_lines(name, u, d));
             }
         }
         out.push(format!(
@@ -236,4 +256,21 @@ impl Summary {
         }
         out
     }
+}
+
+/// The motor lines of a drive: peak and RMS of its torque, speed and power.
+fn drive_lines(name: &str, u: &str, d: &DriveStats) -> [String; 2] {
+    let su = if u == "N m" { "rad/s" } else { "m/s" };
+    [
+        format!(
+            "motor      {name:<10} peak {:>12.4} {u}   RMS {:>12.4} {u}   (gear {})",
+            d.torque[0],
+            d.torque[1],
+            num(d.gear)
+        ),
+        format!(
+            "motor      {name:<10} speed peak {:.4} {su}, RMS {:.4} {su}; power peak {:.4} W, RMS {:.4} W",
+            d.speed[0], d.speed[1], d.power[0], d.power[1]
+        ),
+    ]
 }

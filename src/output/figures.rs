@@ -335,3 +335,90 @@ pub fn integrals_figure(
         .collect();
     panels(path, title, &list)
 }
+
+/// The motor's torque-speed plane of each limited actuator or drive: the run's (motor speed,
+/// motor torque) of every step against the bounds at that speed (dashed: the envelope and
+/// the limits, [`crate::model::servo::Actuator::bounds_at`]), one curve per run.
+pub fn torque_speed_figure(path: &Path, title: &str, runs: &[Labelled]) -> Result<(), String> {
+    let Some(first) = runs.first() else {
+        return Ok(());
+    };
+    let actuators = &first.mechanism.system.actuators;
+    let mut list = Vec::new();
+    for (j, a) in actuators.iter().enumerate() {
+        if !a.is_limited() && !a.is_drive() {
+            continue;
+        }
+        let c = a.coordinate;
+        let mut series: Vec<Series> = runs
+            .iter()
+            .enumerate()
+            .map(|(k, r)| {
+                let t = r.trajectory;
+                let points = (0..t.torques.len())
+                    .map(|n| {
+                        let dt = t.energy[n + 1].t - t.energy[n].t;
+                        let rate = (t.q[n + 1][c] - t.q[n][c]) / dt;
+                        (a.gear * rate, a.motor_torque(t.torques[n][j]))
+                    })
+                    .collect();
+                Series {
+                    label: r.label.clone(),
+                    points,
+                    color: k,
+                    dashed: false,
+                }
+            })
+            .collect();
+        let reach = series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.0.abs()))
+            .fold(0.0_f64, f64::max);
+        series.extend(bound_curves(a, 1.2 * reach.max(1e-9)));
+        let unit = first.mechanism.load_unit(c);
+        let speed_unit = if unit == "N m" { "rad/s" } else { "m/s" };
+        list.push(Panel {
+            title: format!(
+                "{}: motor torque against motor speed (gear {})",
+                a.name, a.gear
+            ),
+            x_label: format!("motor speed [{speed_unit}]"),
+            y_label: format!("motor torque [{unit}]"),
+            series,
+        });
+    }
+    panels(path, title, &list)
+}
+
+/// The upper and lower bounds of `a` on the motor side over motor speeds |ω_m| ≤ `reach`,
+/// dashed grey, the finite ones only.
+fn bound_curves(a: &crate::model::servo::Actuator, reach: f64) -> Vec<Series> {
+    let samples = 400;
+    let mut upper = Vec::new();
+    let mut lower = Vec::new();
+    for i in 0..=samples {
+        let speed = reach * (2.0 * i as f64 / samples as f64 - 1.0);
+        let [lo, hi] = a.bounds_at(speed / a.gear);
+        if hi.is_finite() {
+            upper.push((speed, a.motor_torque(hi)));
+        }
+        if lo.is_finite() {
+            lower.push((speed, a.motor_torque(lo)));
+        }
+    }
+    let label = if a.envelope.is_some() {
+        "available torque at that speed"
+    } else {
+        "limits"
+    };
+    [(label, upper), ("", lower)]
+        .into_iter()
+        .filter(|(_, p)| !p.is_empty())
+        .map(|(label, points)| Series {
+            label: label.to_string(),
+            points,
+            color: 6,
+            dashed: true,
+        })
+        .collect()
+}

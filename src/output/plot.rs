@@ -179,15 +179,23 @@ where
         let color = PALETTE[s.color % PALETTE.len()];
         let style = color.stroke_width(2);
         let points = s.points.clone();
+        // Solid curves as separate segments: a thick polyline's joins at near-reversals (a
+        // chattering torque, a path in the torque-speed plane) draw long miter spikes.
         let drawn = if s.dashed {
             chart.draw_series(DashedLineSeries::new(points, 10, 6, style))
         } else {
-            chart.draw_series(LineSeries::new(points, style))
+            chart.draw_series(
+                points
+                    .windows(2)
+                    .map(|w| PathElement::new(vec![w[0], w[1]], style)),
+            )
         }
         .map_err(|e| e.to_string())?;
-        drawn.label(s.label.as_str()).legend(move |(x, y)| {
-            PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
-        });
+        if !s.label.is_empty() {
+            drawn.label(s.label.as_str()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 24, y)], color.stroke_width(3))
+            });
+        }
     }
     if panel.series.iter().any(|s| !s.label.is_empty()) {
         legend(&mut chart)?;

@@ -153,26 +153,25 @@ pub fn states_table(
 }
 
 /// `torques.csv`: t = t_{n+1/2} and one column per actuator, the torque of step n; with
-/// torque limits also `NAME.saturated` (1 where the actuator sits at a limit, else 0); for a
-/// drive with a gear ratio r also `NAME.motor_torque` (μ / r) and `NAME.motor_speed`
-/// (r ΔΘ/Δt, the motor's rate over the step).
+/// torque limits or envelopes also `NAME.saturated` (1 where the actuator sits at a bound,
+/// else 0); for a drive (a gear ratio r or an envelope) also `NAME.motor_torque` (μ / r),
+/// `NAME.motor_speed` (r ΔΘ/Δt, the motor's rate over the step) and `NAME.motor_power`
+/// (μ ΔΘ/Δt, the actuator's work of the step over Δt).
 pub fn torques_table(mech: &Mechanism, traj: &Trajectory) -> Table {
     let actuators = &mech.system.actuators;
-    let limited = actuators.iter().any(|a| a.limit.is_some());
-    let geared: Vec<usize> = (0..actuators.len())
-        .filter(|&j| actuators[j].gear != 1.0)
+    let limited = actuators.iter().any(|a| a.is_limited());
+    let drives: Vec<usize> = (0..actuators.len())
+        .filter(|&j| actuators[j].is_drive())
         .collect();
     let mut header = vec!["t".to_string()];
     header.extend(actuators.iter().map(|a| a.name.clone()));
     if limited {
         header.extend(actuators.iter().map(|a| format!("{}.saturated", a.name)));
     }
-    for &j in &geared {
+    for &j in &drives {
         let name = &actuators[j].name;
-        header.extend([
-            format!("{name}.motor_torque"),
-            format!("{name}.motor_speed"),
-        ]);
+        header
+            .extend(["motor_torque", "motor_speed", "motor_power"].map(|c| format!("{name}.{c}")));
     }
     let rows = traj
         .torques
@@ -186,10 +185,10 @@ pub fn torques_table(mech: &Mechanism, traj: &Trajectory) -> Table {
             if limited {
                 row.extend(sat.iter().map(|&s| if s { 1.0 } else { 0.0 }));
             }
-            for &j in &geared {
+            for &j in &drives {
                 let (a, c) = (&actuators[j], actuators[j].coordinate);
                 let rate = (traj.q[n + 1][c] - traj.q[n][c]) / (e1.t - e0.t);
-                row.extend([a.motor_torque(mu[j]), a.gear * rate]);
+                row.extend([a.motor_torque(mu[j]), a.gear * rate, mu[j] * rate]);
             }
             row
         })

@@ -398,14 +398,15 @@ impl<'s> BemStepper<'s> {
         lambda_guess: &[f64],
         mu_guess: &[f64],
     ) -> Result<StepSolution, StepError> {
-        let limited = self.system.actuators.iter().any(|a| a.limit.is_some());
+        let limited = self.system.actuators.iter().any(|a| a.is_limited());
         let free = self.newton_step(start, q_guess, lambda_guess, mu_guess);
         if !limited {
             return free;
         }
         let within = |s: &StepSolution| {
             self.system.actuators.iter().zip(&s.mu).all(|(a, &u)| {
-                let [lo, hi] = a.bounds();
+                let c = a.coordinate;
+                let [lo, hi] = a.bounds_at((s.q[c] - start.q[c]) / start.dt);
                 u >= lo && u <= hi
             })
         };

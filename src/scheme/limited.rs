@@ -12,10 +12,17 @@
 //!   of the Newton matrix); the torques' step solves the box QP
 //!   min ½ |W(e + H δμ)|², lo − μ ≤ δμ ≤ hi − μ ([`crate::math::boxqp`]);
 //! - the step is halved until φ falls by 1e-4 of the decrease the QP predicts, the dynamics
-//!   solved anew for every trial;
-//! - the step has converged when the QP's step or its predicted decrease is at rounding, or
-//!   the path is met to rounding: the projected gradient of φ vanishes, which is the
-//!   optimality condition of the problem.
+//!   solved anew for every trial; a secant (one-column Anderson) step is tried first;
+//! - the step has converged when the QP's torque step is at rounding (1e-11 of the torques):
+//!   the projected gradient of φ vanishes, which is the optimality condition of the problem.
+//!   Where the predicted decrease is below the rounding of φ (≈ |We| · 1e-14 of the
+//!   coordinates), φ cannot verify a step, but the Gauss-Newton step (from e and H) is still
+//!   accurate: such steps are kept unless φ rises beyond rounding, and running out of
+//!   iterations there is optimality to rounding, not a failure.
+//!
+//! A drive's torque-speed envelope bounds μ by b(ω) at the step's rate; the torque unknowns are
+//! then measured from the bound ([`crate::scheme::envelope`]), so that the bound moves with the
+//! step and is met exactly.
 //!
 //! When φ cannot be lowered further although the predicted decrease is not at rounding, the
 //! error names the actuators at their bounds and the servo error. The ordinary step is kept
@@ -26,7 +33,9 @@
 
 use crate::math::boxqp::{Bound, BoxQp};
 use crate::math::linalg::DenseMatrix;
+use crate::model::System;
 use crate::scheme::bem::{BemStepper, StepError, StepSolution, StepStart};
+use crate::scheme::envelope::TorqueUnknowns;
 
 /// The dynamics block F (the first `ny` rows and columns) of the Newton matrix `a` and the
 /// right-hand sides [−r_D, −A_μ] of δy = a + S δμ.
@@ -130,6 +139,61 @@ fn secant_step(mu: &[f64], g: &[f64], mu0: &[f64], g0: &[f64]) -> Option<Vec<f64
     )
 }
 
+/// Why a limited step stops when Newton's method fails on the dynamics.
+const NO_DYNAMICS: &str = "the dynamics do not converge with the torques at their limits";
+
+/// The history of the secant step: the previous torques and QP step within one active set.
+#[derive(Default)]
+struct Secant {
+    history: Option<(Vec<f64>, Vec<f64>)>,
+    active: Option<Vec<Bound>>,
+}
+
+impl Secant {
+    /// The secant step from the torques `mu` with their QP step `g` and active set, if the
+    /// previous iteration had the same active set; records `mu`, `g`.
+    fn propose(&mut self, mu: &[f64], g: &[f64], active: &[Bound]) -> Option<Vec<f64>> {
+        if self.active.as_deref() != Some(active) {
+            self.history = None;
+        }
+        self.active = Some(active.to_vec());
+        let fast = self
+            .history
+            .as_ref()
+            .and_then(|(mu0, g0)| secant_step(mu, g, mu0, g0));
+        self.history = Some((mu.to_vec(), g.to_vec()));
+        fast
+    }
+}
+
+/// The step's solution at the unknowns `x` (torques μ = σ + β), with the actuators of
+/// `active` saturated, after `outer` torque iterations and `inner` Newton iterations.
+fn solution(
+    (sys, start, unknowns): (&System, &StepStart, &TorqueUnknowns),
+    x: &[f64],
+    active: &[Bound],
+    (outer, inner): (usize, usize),
+    (norm, r): (f64, &[f64]),
+) -> StepSolution {
+    let ny = x.len() - active.len();
+    let n = start.q.len();
+    StepSolution::from_unknowns(
+        start,
+        &unknowns.physical(sys, start, x),
+        (n, ny - n),
+        active.iter().map(|b| *b != Bound::Free).collect(),
+        (outer, outer + inner),
+        (norm, r),
+    )
+}
+
+/// The rounding of φ: the servo residual is known to about 1e-14 of the coordinates' `level`,
+/// so a predicted decrease below this is no decrease.
+fn phi_rounding(phi: f64, level: f64) -> f64 {
+    let rounding = 1e-14 * level;
+    (2.0 * phi).sqrt() * rounding + rounding * rounding
+}
+
 /// φ = ½ Σ w² e² of a servo residual.
 fn merit(e: &[f64], weights: &[f64]) -> f64 {
     0.5 * e
@@ -156,6 +220,23 @@ fn at_bounds(active: &[Bound], names: &[String], bounds: &[[f64; 2]]) -> String 
     } else {
         at.join(", ")
     }
+}
+
+/// Why the servo error cannot be lowered although the optimality conditions do not hold: the
+/// actuators at their bounds (`shown`, physical), the servo error `e` and the decrease.
+fn stuck(
+    active: &[Bound],
+    shown: &[[f64; 2]],
+    e: &[f64],
+    (predicted, phi): (f64, f64),
+    sys: &System,
+) -> String {
+    let names: Vec<String> = sys.actuators.iter().map(|a| a.name.clone()).collect();
+    let e = e.iter().map(|v| v * v).sum::<f64>().sqrt();
+    format!(
+        "with {} the servo error ({e:.3e} m) cannot be lowered although the optimality conditions do not hold (predicted decrease {predicted:.3e} of {phi:.3e}); the limits leave the step without a solution here",
+        at_bounds(active, &names, shown)
+    )
 }
 
 /// A torque step to search along: the full step of all unknowns, the bounds, the servo
@@ -185,7 +266,7 @@ impl BemStepper<'_> {
     /// `None` when it does not converge.
     fn solve_dynamics(
         &mut self,
-        start: &StepStart,
+        (start, u): (&StepStart, &TorqueUnknowns),
         x: &mut [f64],
         a: &mut DenseMatrix,
         iterations: &mut usize,
@@ -194,7 +275,7 @@ impl BemStepper<'_> {
             self.system.dim(),
             self.system.dim() + self.system.constraint_count(),
         );
-        let mut r = self.residual(start, x);
+        let mut r = self.residual(start, &u.physical(self.system, start, x));
         let mut norm = self.scaled_norm(start, &r[..ny]);
         let mut previous = f64::INFINITY;
         // Stagnation at rounding counts only after a full Newton step.
@@ -212,7 +293,7 @@ impl BemStepper<'_> {
                 return Some((r, norm));
             }
             previous = norm;
-            self.assemble_matrix(start, x, a);
+            self.assemble_unknowns((start, u), x, a);
             let (f, rhs) = dynamics_system(a, &r, ny, 0);
             let d = self.solver.solve_columns(&f, &rhs)?;
             let mut alpha = 1.0;
@@ -221,7 +302,7 @@ impl BemStepper<'_> {
                 for c in 0..ny {
                     trial[c] += alpha * d.get(c, 0);
                 }
-                let rt = self.residual(start, &trial);
+                let rt = self.residual(start, &u.physical(self.system, start, &trial));
                 let nt = self.scaled_norm(start, &rt[..ny]);
                 if nt < norm || alpha < 1e-3 {
                     x.copy_from_slice(&trial);
@@ -240,7 +321,7 @@ impl BemStepper<'_> {
     /// predicted through `sol` = [a, S] and solved: kept if φ falls.
     fn secant_trial(
         &mut self,
-        start: &StepStart,
+        at: (&StepStart, &TorqueUnknowns),
         x: &[f64],
         a: &mut DenseMatrix,
         sol: &DenseMatrix,
@@ -257,7 +338,7 @@ impl BemStepper<'_> {
         for (t, [lo, hi]) in trial[ny..].iter_mut().zip(along.bounds) {
             *t = t.clamp(*lo, *hi);
         }
-        let (rt, nt) = self.solve_dynamics(start, &mut trial, a, inner)?;
+        let (rt, nt) = self.solve_dynamics(at, &mut trial, a, inner)?;
         (merit(&rt[ny..], along.weights) < along.phi).then_some((trial, rt, nt))
     }
 
@@ -265,7 +346,7 @@ impl BemStepper<'_> {
     /// (down to 1e-6 of it): the new unknowns, their residual and its norm.
     fn line_search(
         &mut self,
-        start: &StepStart,
+        at: (&StepStart, &TorqueUnknowns),
         x: &[f64],
         a: &mut DenseMatrix,
         along: &Along,
@@ -281,7 +362,7 @@ impl BemStepper<'_> {
             for (t, [lo, hi]) in trial[ny..].iter_mut().zip(along.bounds) {
                 *t = t.clamp(*lo, *hi);
             }
-            if let Some((rt, nt)) = self.solve_dynamics(start, &mut trial, a, inner)
+            if let Some((rt, nt)) = self.solve_dynamics(at, &mut trial, a, inner)
                 && merit(&rt[ny..], along.weights) <= along.phi - 1e-4 * alpha * along.predicted
             {
                 return Some((trial, rt, nt));
@@ -296,14 +377,15 @@ impl BemStepper<'_> {
     /// prediction q_n + Δt v_n and from q_n.
     fn start_dynamics(
         &mut self,
-        start: &StepStart,
+        at: (&StepStart, &TorqueUnknowns),
         x: &mut [f64],
         a: &mut DenseMatrix,
         inner: &mut usize,
     ) -> Option<(Vec<f64>, f64)> {
+        let start = at.0;
         let n = self.system.dim();
         let tried = x.to_vec();
-        if let Some(found) = self.solve_dynamics(start, x, a, inner) {
+        if let Some(found) = self.solve_dynamics(at, x, a, inner) {
             return Some(found);
         }
         for h in [start.dt, 0.0] {
@@ -311,15 +393,78 @@ impl BemStepper<'_> {
             for i in 0..n {
                 x[i] = start.q[i] + h * start.v[i];
             }
-            if let Some(found) = self.solve_dynamics(start, x, a, inner) {
+            if let Some(found) = self.solve_dynamics(at, x, a, inner) {
                 return Some(found);
             }
         }
         None
     }
 
+    /// With an envelope the bounds of σ move with the rate: a σ of `x` outside `bounds` is
+    /// clamped and the dynamics solved again (`None` when all are inside, `Some(None)` when
+    /// the dynamics do not converge).
+    fn clamp_to_bounds(
+        &mut self,
+        at: (&StepStart, &TorqueUnknowns),
+        bounds: &[[f64; 2]],
+        x: &mut [f64],
+        a: &mut DenseMatrix,
+        inner: &mut usize,
+    ) -> Option<Option<(Vec<f64>, f64)>> {
+        let ny = x.len() - bounds.len();
+        let outside = x[ny..]
+            .iter()
+            .zip(bounds)
+            .any(|(v, [lo, hi])| v < lo || v > hi);
+        if !outside {
+            return None;
+        }
+        for (v, [lo, hi]) in x[ny..].iter_mut().zip(bounds) {
+            *v = v.clamp(*lo, *hi);
+        }
+        Some(self.solve_dynamics(at, x, a, inner))
+    }
+
+    /// The accepted torque step: where the servo residual is large, the QP's steps oscillate
+    /// and shrink only linearly, so a secant (one-column Anderson) step over the steps of one
+    /// active set is tried first, the line search along the QP's step `along.step` if it does
+    /// not lower φ.
+    fn torque_step(
+        &mut self,
+        at: (&StepStart, &TorqueUnknowns),
+        x: &[f64],
+        a: &mut DenseMatrix,
+        (sol, along, active): (&DenseMatrix, &Along, &[Bound]),
+        secant: &mut Secant,
+        inner: &mut usize,
+    ) -> Option<(Vec<f64>, Vec<f64>, f64)> {
+        let ny = sol.rows;
+        if let Some(fast) = secant.propose(&x[ny..], &along.step[ny..], active) {
+            let trial = Along {
+                step: &fast,
+                ..*along
+            };
+            if let Some(found) = self.secant_trial(at, x, a, sol, &trial, inner) {
+                return Some(found);
+            }
+            secant.history = None;
+        }
+        self.line_search(at, x, a, along, inner)
+    }
+
+    /// ∂r/∂[q, λ̄, σ] at the unknowns `x` into `a` ([`TorqueUnknowns`]).
+    fn assemble_unknowns(
+        &self,
+        (start, u): (&StepStart, &TorqueUnknowns),
+        x: &[f64],
+        a: &mut DenseMatrix,
+    ) {
+        self.assemble_matrix(start, &u.physical(self.system, start, x), a);
+        u.chain_rule(self.system, start, x, a);
+    }
+
     /// The torque-limited step (module documentation), from the guesses for q_{n+1}, λ̄, μ
-    /// (the torques clamped to their bounds first).
+    /// (the torques clamped to their bounds at the guess's rate first).
     pub fn limited_step(
         &mut self,
         start: &StepStart,
@@ -327,19 +472,21 @@ impl BemStepper<'_> {
         lambda_guess: &[f64],
         mu_guess: &[f64],
     ) -> Result<StepSolution, StepError> {
-        let bounds: Vec<[f64; 2]> = self.system.actuators.iter().map(|a| a.bounds()).collect();
         let mut x: Vec<f64> = q_guess.iter().chain(lambda_guess).copied().collect();
+        let bounds = TorqueUnknowns::shown_bounds(self.system, start, &x);
         x.extend(
             mu_guess
                 .iter()
                 .zip(&bounds)
                 .map(|(u, [lo, hi])| u.clamp(*lo, *hi)),
         );
+        let mut unknowns = TorqueUnknowns::new(self.system, q_guess.len() + lambda_guess.len());
+        unknowns.reside(self.system, start, &mut x);
         let mut a = std::mem::replace(&mut self.matrix, DenseMatrix::zeros(0, 0));
         if a.rows != x.len() {
             a = DenseMatrix::zeros(x.len(), x.len());
         }
-        let result = self.limited_iterations(start, &mut x, &mut a, &bounds);
+        let result = self.limited_iterations(start, &mut unknowns, &mut x, &mut a);
         self.matrix = a;
         result
     }
@@ -348,9 +495,9 @@ impl BemStepper<'_> {
     fn limited_iterations(
         &mut self,
         start: &StepStart,
+        unknowns: &mut TorqueUnknowns,
         x: &mut Vec<f64>,
         a: &mut DenseMatrix,
-        bounds: &[[f64; 2]],
     ) -> Result<StepSolution, StepError> {
         let sys = self.system;
         let (n, ny, k) = (
@@ -363,7 +510,6 @@ impl BemStepper<'_> {
             .iter()
             .flat_map(|s| std::iter::repeat_n(s.weight(), s.rows()))
             .collect();
-        let names: Vec<String> = sys.actuators.iter().map(|a| a.name.clone()).collect();
         let fail = |iterations, residual, reason: String| StepError {
             step: start.step,
             time: start.t + start.dt,
@@ -372,17 +518,24 @@ impl BemStepper<'_> {
             reason,
         };
         let mut inner = 0;
-        let mut history: Option<(Vec<f64>, Vec<f64>)> = None;
-        let mut previous_active: Option<Vec<Bound>> = None;
-        let Some((mut r, mut norm)) = self.start_dynamics(start, x, a, &mut inner) else {
-            return Err(fail(
-                inner,
-                f64::NAN,
-                "the dynamics do not converge with the torques at their limits".into(),
-            ));
+        let mut secant = Secant::default();
+        // Whether the last iteration's predicted decrease was below the rounding of φ.
+        let mut unresolved = false;
+        let mut last_size = f64::INFINITY;
+        let Some((mut r, mut norm)) = self.start_dynamics((start, unknowns), x, a, &mut inner)
+        else {
+            return Err(fail(inner, f64::NAN, NO_DYNAMICS.into()));
         };
         for outer in 0..self.settings.max_iterations {
-            self.assemble_matrix(start, x, a);
+            if unknowns.reside(sys, start, x) {
+                secant.history = None;
+            }
+            let bounds = &unknowns.bounds(sys, start, x);
+            if let Some(found) = self.clamp_to_bounds((start, unknowns), bounds, x, a, &mut inner) {
+                (r, norm) = found.ok_or_else(|| fail(inner, norm, NO_DYNAMICS.into()))?;
+            }
+            let at = (start, &*unknowns);
+            self.assemble_unknowns(at, x, a);
             let (f, rhs) = dynamics_system(a, &r, ny, k);
             let Some(sol) = self.solver.solve_columns(&f, &rhs) else {
                 return Err(fail(
@@ -398,85 +551,80 @@ impl BemStepper<'_> {
             let step = full_step(&sol, &solved.x, &solved.active, bounds, &x[ny..]);
             let predicted = predicted_decrease(&qp, &step[ny..]);
             let phi = merit(&r[ny..], &weights);
-            let mu_scale = x[ny..].iter().fold(1.0_f64, |m, v| m.max(v.abs()));
+            let mu_scale = unknowns.physical(sys, start, x)[ny..]
+                .iter()
+                .fold(1.0_f64, |m, v| m.max(v.abs()));
             let size = step[ny..].iter().fold(0.0_f64, |m, v| m.max(v.abs()));
             let level = x[..n].iter().fold(1.0_f64, |m, v| m.max(v.abs()));
             let done = |x: &[f64], r: &[f64], norm: f64, inner: usize| {
-                let saturated = solved.active.iter().map(|b| *b != Bound::Free).collect();
-                Ok(StepSolution::from_unknowns(
-                    start,
+                Ok(solution(
+                    (sys, start, unknowns),
                     x,
-                    (n, ny - n),
-                    saturated,
-                    (outer + 1, outer + 1 + inner),
+                    &solved.active,
+                    (outer + 1, inner),
                     (norm, r),
                 ))
             };
-            // φ is known to the rounding of the servo residual, about 1e-14 of the coordinates:
-            // a predicted decrease below that is no decrease.
-            let rounding = 1e-14 * level;
-            let noise = (2.0 * phi).sqrt() * rounding + rounding * rounding;
-            // Optimal: no torque step left, or no decrease left beyond rounding.
-            if size <= 1e-11 * mu_scale || predicted <= noise {
+            let noise = phi_rounding(phi, level);
+            // Optimal: no torque step left. Below the rounding of φ a decrease cannot be seen,
+            // but the Gauss-Newton step is still accurate (it comes from e and H, not from
+            // differences of φ): there a step is kept unless φ rises beyond rounding.
+            if size <= 1e-11 * mu_scale {
                 return done(x, &r, norm, inner);
             }
-            // Where the servo residual is large, the torque steps oscillate and shrink only
-            // linearly: an Anderson-accelerated step (over the steps of one active set) is
-            // tried first, the line search along the QP's step if it does not lower φ.
-            let g: Vec<f64> = step[ny..].to_vec();
-            if previous_active.as_ref() != Some(&solved.active) {
-                history = None;
+            let resolved = predicted > noise;
+            // Below the rounding of φ, steps that no longer shrink are rounding themselves.
+            if !resolved && unresolved && size > 0.5 * last_size {
+                return done(x, &r, norm, inner);
             }
-            previous_active = Some(solved.active.clone());
-            let fast = history
-                .as_ref()
-                .and_then(|(mu0, g0): &(Vec<f64>, Vec<f64>)| secant_step(&x[ny..], &g, mu0, g0));
-            history = Some((x[ny..].to_vec(), g.clone()));
-            let tried = fast.is_some();
-            let mut accepted = fast.and_then(|dmu| {
-                let along = Along {
-                    step: &dmu,
-                    bounds,
-                    weights: &weights,
-                    phi,
-                    predicted,
-                };
-                self.secant_trial(start, x, a, &sol, &along, &mut inner)
-            });
-            if tried && accepted.is_none() {
-                history = None;
-            }
-            if accepted.is_none() {
-                let along = Along {
-                    step: &step,
-                    bounds,
-                    weights: &weights,
-                    phi,
-                    predicted,
-                };
-                accepted = self.line_search(start, x, a, &along, &mut inner);
-            }
+            unresolved = !resolved;
+            last_size = size;
+            let (phi, predicted) = if resolved {
+                (phi, predicted)
+            } else {
+                (phi + 10.0 * noise, 0.0)
+            };
+            let along = Along {
+                step: &step,
+                bounds,
+                weights: &weights,
+                phi,
+                predicted,
+            };
+            let accepted = self.torque_step(
+                at,
+                x,
+                a,
+                (&sol, &along, &solved.active),
+                &mut secant,
+                &mut inner,
+            );
             let Some((trial, rt, nt)) = accepted else {
                 // No step lowers φ: optimal to rounding, or the limits hold the path off.
-                if predicted <= 1e3 * noise {
+                if !resolved || predicted <= 1e3 * noise {
                     return done(x, &r, norm, inner);
                 }
-                let e = r[ny..].iter().map(|v| v * v).sum::<f64>().sqrt();
-                return Err(fail(
-                    inner,
-                    norm,
-                    format!(
-                        "with {} the servo error ({e:.3e} m) cannot be lowered although the optimality conditions do not hold (predicted decrease {predicted:.3e} of {phi:.3e}); the limits leave the step without a solution here",
-                        at_bounds(&solved.active, &names, bounds)
-                    ),
-                ));
+                let shown = TorqueUnknowns::shown_bounds(sys, start, x);
+                let why = stuck(&solved.active, &shown, &r[ny..], (predicted, phi), sys);
+                return Err(fail(inner, norm, why));
             };
             (*x, r, norm) = (trial, rt, nt);
         }
-        Err(fail(
-            inner,
-            norm,
-            "the torque-limited step did not converge".into(),
-        ))
+        // Out of iterations with the decrease below rounding: optimal to rounding.
+        let max = self.settings.max_iterations;
+        match (unresolved, secant.active) {
+            (true, Some(active)) => Ok(solution(
+                (sys, start, unknowns),
+                x,
+                &active,
+                (max, inner),
+                (norm, &r),
+            )),
+            _ => Err(fail(
+                inner,
+                norm,
+                "the torque-limited step did not converge".into(),
+            )),
+        }
     }
 }

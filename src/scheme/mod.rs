@@ -3,6 +3,7 @@
 //! stepping with its energy bookkeeping.
 
 pub mod bem;
+pub mod envelope;
 pub mod limited;
 pub mod simulate;
 pub mod start;

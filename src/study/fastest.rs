@@ -5,6 +5,7 @@
 //! be those above a threshold; the bracket is narrowed until its ends are within 1 %.
 
 use super::{Failure, run_observed};
+use crate::model::servo::Actuator;
 use crate::scenario::{Scenario, set_value};
 
 /// The result of the search.
@@ -66,32 +67,31 @@ pub fn scaled(base: &Scenario, c: f64) -> Result<Scenario, Failure> {
             toml::Value::Float(start + c * (end - start) + rest),
         )
     })?;
-    s.mechanism
-        .system
-        .actuators
-        .iter_mut()
-        .for_each(|a| a.limit = None);
+    s.mechanism.system.actuators.iter_mut().for_each(|a| {
+        a.limit = None;
+        a.envelope = None;
+    });
     Ok(s)
 }
 
-/// Runs the scaled scenario without limits: `None` when every torque stays within `limits`,
-/// else what goes wrong first.
-fn probe(
-    base: &Scenario,
-    c: f64,
-    limits: &[(String, [f64; 2])],
-) -> Result<Option<String>, Failure> {
+/// Runs the scaled scenario without limits: `None` when every torque stays within the bounds
+/// of `limited` (the envelope's at the step's rate), else what goes wrong first.
+fn probe(base: &Scenario, c: f64, limited: &[Actuator]) -> Result<Option<String>, Failure> {
     let (done, failure) = run_observed(scaled(base, c)?, &mut |_| {});
     if let Some(f) = failure {
         return Ok(Some(f));
     }
     let traj = &done.trajectory;
     for (n, mu) in traj.torques.iter().enumerate() {
-        for ((name, [lo, hi]), &u) in limits.iter().zip(mu) {
-            if u < *lo || u > *hi {
+        let dt = traj.energy[n + 1].t - traj.energy[n].t;
+        for (a, &u) in limited.iter().zip(mu) {
+            let rate = (traj.q[n + 1][a.coordinate] - traj.q[n][a.coordinate]) / dt;
+            let [lo, hi] = a.bounds_at(rate);
+            if u < lo || u > hi {
                 let t = 0.5 * (traj.energy[n].t + traj.energy[n + 1].t);
+                let name = &a.name;
                 return Ok(Some(format!(
-                    "`{name}` needs {u:.1} at t = {t:.3} s, beyond [{lo}, {hi}]"
+                    "`{name}` needs {u:.1} at t = {t:.3} s, beyond [{lo:.1}, {hi:.1}]"
                 )));
             }
         }
@@ -101,22 +101,10 @@ fn probe(
 
 /// The shortest path duration within the limits of `base`'s actuators (module documentation).
 pub fn fastest(base: &Scenario) -> Result<Fastest, Failure> {
-    let limits: Vec<(String, [f64; 2])> = base
-        .mechanism
-        .system
-        .actuators
-        .iter()
-        .map(|a| (a.name.clone(), a.bounds()))
-        .collect();
-    if base
-        .mechanism
-        .system
-        .actuators
-        .iter()
-        .all(|a| a.limit.is_none())
-    {
+    let limited = base.mechanism.system.actuators.clone();
+    if limited.iter().all(|a| !a.is_limited()) {
         return Err(Failure::Input(format!(
-            "{}: --fastest needs torque limits (`limit` on an actuator or --torque-limit)",
+            "{}: --fastest needs torque limits (`limit` or `envelope` on an actuator, or --torque-limit)",
             base.file
         )));
     }
@@ -125,7 +113,7 @@ pub fn fastest(base: &Scenario) -> Result<Fastest, Failure> {
     let mut runs = 0;
     let mut check = |c: f64| {
         runs += 1;
-        probe(base, c, &limits)
+        probe(base, c, &limited)
     };
     // A scale that fails (lo) and one that holds (hi) to begin with.
     let (mut lo, mut hi, mut why);

@@ -37,9 +37,14 @@ pub fn read_torques(
     let actuators = &mech.system.actuators;
     let names: Vec<&str> = actuators.iter().map(|a| a.name.as_str()).collect();
     for h in header[1..].iter().filter(|h| {
-        ![".saturated", ".motor_torque", ".motor_speed"]
-            .iter()
-            .any(|s| h.ends_with(s))
+        ![
+            ".saturated",
+            ".motor_torque",
+            ".motor_speed",
+            ".motor_power",
+        ]
+        .iter()
+        .any(|s| h.ends_with(s))
     }) {
         if !names.contains(&h.as_str()) {
             return Err(fail(format!(

@@ -116,11 +116,10 @@ impl Setting {
                 ))
             })?;
         if self.unlimited {
-            s.mechanism
-                .system
-                .actuators
-                .iter_mut()
-                .for_each(|a| a.limit = None);
+            s.mechanism.system.actuators.iter_mut().for_each(|a| {
+                a.limit = None;
+                a.envelope = None;
+            });
         }
         Ok(s)
     }

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use serde::Deserialize;
 use servodyn::output::figures::{
     Labelled, coordinate_figure, director_trace_figure, energy_comparison, integrals_figure,
-    residual_figure, servo_error_figure, strobe_figure, torque_comparison,
+    residual_figure, servo_error_figure, strobe_figure, torque_comparison, torque_speed_figure,
 };
 use servodyn::output::plot::Series;
 use servodyn::scenario::{self, Scenario};
@@ -196,6 +196,7 @@ fn draw(f: &FigureSpec, path: &Path, runs: &[(&RunSpec, &str, &Completed)]) -> R
         "residual" => residual_figure(path, &f.title, first),
         "strobe" => strobe_figure(path, &f.title, first, frames),
         "servo_error" => servo_error_figure(path, &f.title, &labelled),
+        "torque_speed" => torque_speed_figure(path, &f.title, &labelled),
         "coordinate" => {
             let series = runs
                 .iter()
@@ -209,7 +210,7 @@ fn draw(f: &FigureSpec, path: &Path, runs: &[(&RunSpec, &str, &Completed)]) -> R
         "integrals" => body_and_axis(f, first)
             .and_then(|(body, axis)| integrals_figure(path, &f.title, &labelled, body, axis)),
         other => Err(format!(
-            "figure {}: unknown kind `{other}` (known: torques, energy, residual, strobe, servo_error, coordinate, director_trace, integrals)",
+            "figure {}: unknown kind `{other}` (known: torques, energy, residual, strobe, servo_error, torque_speed, coordinate, director_trace, integrals)",
             f.file
         )),
     };

@@ -8,7 +8,10 @@
 //! many actuators as servo equations.
 
 use crate::math::linalg::Sink;
+pub mod actuator;
 pub mod path;
+
+pub use actuator::{Actuator, Envelope};
 
 use crate::math::quadratic::Quadratic;
 use path::{Path, PathSample};
@@ -102,32 +105,5 @@ impl Servo for PointServo {
         for (row, x) in self.point.iter().enumerate() {
             x.add_gradient_row(q, 1.0, row, sink);
         }
-    }
-}
-
-/// An actuator: an unknown generalised force μ on one coordinate (a column of Bᵀ), with
-/// optional bounds lo ≤ μ ≤ hi.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Actuator {
-    /// Name used in messages and output.
-    pub name: String,
-    /// Index of the coordinate the torque acts on (a column of Bᵀ).
-    pub coordinate: usize,
-    /// Bounds [lo, hi] of the torque, if any.
-    pub limit: Option<[f64; 2]>,
-    /// The drive's gear ratio r: the torque at the joint is r times the motor's, the motor
-    /// turns r times as fast (1 without a gear).
-    pub gear: f64,
-}
-
-impl Actuator {
-    /// The motor's torque for the joint torque `mu`: μ / r.
-    pub fn motor_torque(&self, mu: f64) -> f64 {
-        mu / self.gear
-    }
-
-    /// The bounds, infinite when there is no limit.
-    pub fn bounds(&self) -> [f64; 2] {
-        self.limit.unwrap_or([f64::NEG_INFINITY, f64::INFINITY])
     }
 }

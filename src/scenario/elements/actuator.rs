@@ -4,7 +4,7 @@
 use crate::math::num;
 use serde::Deserialize;
 
-use crate::model::servo::Actuator;
+use crate::model::servo::{Actuator, Envelope};
 use crate::scenario::context::Context;
 use crate::scenario::error::ScenarioError;
 
@@ -28,6 +28,25 @@ pub struct ActuatorSpec {
     pub rotor_inertia: Option<f64>,
     /// Instead of `limit`: the bounds of the motor's torque, r times them at the joint.
     pub motor_limit: Option<LimitSpec>,
+    /// The motor's torque-speed envelope, on the motor side (torque μ / r against speed
+    /// r ω): `{ stall, no_load_speed }` for a DC motor's line or `{ speed, torque }` points.
+    pub envelope: Option<EnvelopeSpec>,
+}
+
+/// A torque-speed envelope on the motor side: the DC line from the stall torque at rest to
+/// zero at the no-load speed, or points (speed, largest torque), linear between them and
+/// held beyond the last.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvelopeSpec {
+    /// The DC line's stall torque (N m at the motor).
+    pub stall: Option<f64>,
+    /// The DC line's no-load speed (rad/s at the motor).
+    pub no_load_speed: Option<f64>,
+    /// Points: motor speeds, rising from 0.
+    pub speed: Option<Vec<f64>>,
+    /// Points: the largest motor torque at each speed (≥ 0).
+    pub torque: Option<Vec<f64>>,
 }
 
 /// A symmetric limit ±L or a range [lo, hi].
@@ -150,11 +169,89 @@ pub(crate) fn build(a: &ActuatorSpec, cx: &mut Context) -> Result<(), ScenarioEr
     // The rotor turns at r θ̇: its kinetic energy is that of an inertia J r² on θ.
     cx.sys.mass[coordinate] += rotor * gear * gear;
     let limit = bounds(a, gear, cx)?;
+    let envelope = match &a.envelope {
+        Some(e) => Some(envelope(e, gear, &key("envelope"), cx)?),
+        None => None,
+    };
+    if let (Some(_), Some([lo, hi])) = (&envelope, limit)
+        && (lo > 0.0 || hi < 0.0)
+    {
+        return Err(cx.err(
+            key("limit"),
+            format!(
+                "with an envelope the limits must contain zero torque, got [{}, {}]",
+                num(lo),
+                num(hi)
+            ),
+        ));
+    }
     cx.sys.actuators.push(Actuator {
         name: a.name.clone(),
         coordinate,
         limit,
         gear,
+        envelope,
     });
     Ok(())
+}
+
+/// The motor-side points of an envelope: the DC line or the listed points.
+fn envelope_points(
+    e: &EnvelopeSpec,
+    key: &str,
+    cx: &Context,
+) -> Result<(Vec<f64>, Vec<f64>), ScenarioError> {
+    match (e.stall, e.no_load_speed, &e.speed, &e.torque) {
+        (Some(stall), Some(w0), None, None) => {
+            let stall = cx.check.positive(&format!("{key}.stall"), stall)?;
+            let w0 = cx.check.positive(&format!("{key}.no_load_speed"), w0)?;
+            Ok((vec![0.0, w0], vec![stall, 0.0]))
+        }
+        (None, None, Some(speed), Some(torque)) => Ok((speed.clone(), torque.clone())),
+        _ => Err(cx.err(
+            key,
+            "give `stall` and `no_load_speed` (a DC motor's line) or `speed` and `torque` (points)",
+        )),
+    }
+}
+
+/// The envelope at the joint: speeds divided by the gear ratio r, torques times r.
+fn envelope(
+    e: &EnvelopeSpec,
+    gear: f64,
+    key: &str,
+    cx: &Context,
+) -> Result<Envelope, ScenarioError> {
+    let (speed, torque) = envelope_points(e, key, cx)?;
+    if speed.len() != torque.len() || speed.len() < 2 {
+        return Err(cx.err(
+            format!("{key}.speed"),
+            format!(
+                "`speed` and `torque` need the same number of points, at least two (got {} and {})",
+                speed.len(),
+                torque.len()
+            ),
+        ));
+    }
+    if speed[0] != 0.0
+        || speed
+            .windows(2)
+            .any(|w| w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater))
+        || !speed[speed.len() - 1].is_finite()
+    {
+        return Err(cx.err(
+            format!("{key}.speed"),
+            "the speeds must start at 0 and rise strictly, finite",
+        ));
+    }
+    if torque.iter().any(|t| !(t.is_finite() && *t >= 0.0)) {
+        return Err(cx.err(
+            format!("{key}.torque"),
+            "the torques must be finite and non-negative",
+        ));
+    }
+    Ok(Envelope {
+        speed: speed.iter().map(|w| w / gear).collect(),
+        torque: torque.iter().map(|t| t * gear).collect(),
+    })
 }
