@@ -142,7 +142,7 @@ pub fn internal_dynamics(
     // Tangent directions of the joint, rigidity and servo constraints at q.
     let mut gc = DenseMatrix::zeros(m + system.servo_count(), n);
     system.add_jacobian(q, 0, 0, &mut gc);
-    system.add_servo_jacobian(q, m, &mut gc);
+    system.add_servo_jacobian(q, t, m, &mut gc);
     let gc = DMatrix::from_column_slice(gc.rows, n, &gc.data);
     let basis = null_space(&gc, n);
     let r = basis.ncols();

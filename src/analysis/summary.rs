@@ -40,6 +40,15 @@ pub struct DriveStats {
     pub power: [f64; 2],
 }
 
+/// The unit the servos' errors share, or `m or rad`.
+fn error_unit(servos: &[Box<dyn Servo>]) -> &'static str {
+    match servos.first().map(|s| s.error_unit()) {
+        Some(u) if servos.iter().all(|s| s.error_unit() == u) => u,
+        Some(_) => "m or rad",
+        None => "m",
+    }
+}
+
 /// max |x| and sqrt(mean x²).
 fn peak_rms(values: impl Iterator<Item = f64> + Clone) -> [f64; 2] {
     let count = values.clone().count().max(1) as f64;
@@ -110,8 +119,10 @@ pub struct Summary {
     pub input_work: f64,
     /// Peak, RMS and saturation of each actuator.
     pub actuators: Vec<ActuatorStats>,
-    /// max over steps and servos of |y(q_n) − s(t_n)|; `None` without servos.
+    /// max over steps and servos of the servo error ([`Servo::error`]); `None` without servos.
     pub max_servo_error: Option<f64>,
+    /// The servo errors' unit (`m`, `rad`, or `m or rad` for a mix).
+    pub servo_error_unit: &'static str,
     /// Final value of every joint coordinate (angle \[rad\] or slide \[m\]).
     pub final_coordinates: Vec<(JointCoordinate, f64)>,
 }
@@ -121,20 +132,7 @@ pub fn servo_errors(servos: &[Box<dyn Servo>], traj: &Trajectory) -> Vec<Vec<f64
     traj.q
         .iter()
         .zip(&traj.energy)
-        .map(|(q, e)| {
-            servos
-                .iter()
-                .map(|s| {
-                    let y = s.output(q);
-                    let target = s.target(e.t).value;
-                    y.iter()
-                        .zip(&target)
-                        .map(|(a, b)| (a - b) * (a - b))
-                        .sum::<f64>()
-                        .sqrt()
-                })
-                .collect()
-        })
+        .map(|(q, e)| servos.iter().map(|s| s.error(q, e.t)).collect())
         .collect()
 }
 
@@ -177,6 +175,7 @@ impl Summary {
             input_work: last.input_work,
             actuators,
             max_servo_error,
+            servo_error_unit: error_unit(servos),
             final_coordinates: mech
                 .coordinates
                 .iter()
@@ -205,7 +204,10 @@ impl Summary {
             format!("constraint max |Φ| = {:.3e}", self.max_constraint),
         ];
         if let Some(e) = self.max_servo_error {
-            out.push(format!("servo      max |y − s| = {e:.3e} m"));
+            out.push(format!(
+                "servo      max |y − s| = {e:.3e} {}",
+                self.servo_error_unit
+            ));
         }
         for a in &self.actuators {
             let (name, u) = (&a.name, a.unit);

@@ -6,6 +6,7 @@ pub mod anderson;
 pub mod boxqp;
 pub mod linalg;
 pub mod quadratic;
+pub mod spline;
 
 /// A number for messages: its shortest round-trip digits (at most 17 significant), with an
 /// exponent when it is very large or very small (1e308 is `1e308`, not 309 digits).

@@ -175,12 +175,13 @@ impl System {
         out
     }
 
-    /// Stacked ∂Φ_C/∂q, rows shifted by `row0`.
-    pub fn add_servo_jacobian(&self, q: &[f64], row0: usize, sink: &mut dyn Sink) {
+    /// Stacked ∂Φ_C/∂q at (q, t), rows shifted by `row0`.
+    pub fn add_servo_jacobian(&self, q: &[f64], t: f64, row0: usize, sink: &mut dyn Sink) {
         let mut row = row0;
         for c in &self.servos {
             c.jacobian(
                 q,
+                t,
                 &mut Offset {
                     inner: sink,
                     row,

@@ -160,7 +160,9 @@ pub fn strobe_figure(
     };
     if let Some(s) = mech.system.servos.first() {
         for (q, e) in traj.q.iter().zip(&traj.energy) {
-            if let (Some(t), Some(y)) = (to_screen(&s.target(e.t).value), to_screen(&s.output(q))) {
+            if let Some((y, t)) = s.point(q, e.t)
+                && let (Some(t), Some(y)) = (to_screen(&t), to_screen(&y))
+            {
                 target.push(t);
                 followed.push(y);
             }

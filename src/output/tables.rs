@@ -133,7 +133,7 @@ pub fn states_table(
             let mut row = vec![e.t];
             row.extend(mech.state_values(q));
             for (s, err) in servos.iter().zip(err) {
-                row.extend(s.target(e.t).value);
+                row.extend(s.target(e.t));
                 row.push(*err);
             }
             row

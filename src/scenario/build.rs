@@ -31,7 +31,8 @@ pub(crate) fn build(
             "the scenario has no bodies, spatial bodies or particles: nothing moves",
         ));
     }
-    let mut cx = Context::new(check);
+    let end = grid.start + grid.steps as f64 * grid.dt;
+    let mut cx = Context::new(check, [grid.start, end]);
     // Bodies, then the joints' coordinates: the order of q.
     each(&spec.bodies, &mut cx, planar_body::declare)?;
     each(&spec.particles, &mut cx, particle::declare)?;

@@ -24,12 +24,15 @@ pub(crate) struct Context<'a> {
     pub v0: Vec<f64>,
     /// Initial poses of the planar bodies (`None` until placed).
     pub poses: Vec<Option<PlanarPose>>,
+    /// The run's time span [t_0, t_N] (servo paths from samples must cover it).
+    pub span: [f64; 2],
     bodies: HashMap<String, BodyRef>,
 }
 
 impl<'a> Context<'a> {
-    pub fn new(check: Check<'a>) -> Self {
+    pub fn new(check: Check<'a>, span: [f64; 2]) -> Self {
         Self {
+            span,
             check,
             mech: Mechanism::default(),
             sys: System::default(),

@@ -373,7 +373,7 @@ impl<'s> BemStepper<'s> {
         for (j, act) in sys.actuators.iter().enumerate() {
             a.add(act.coordinate, n + m + j, -1.0);
         }
-        sys.add_servo_jacobian(q1, n + m, a);
+        sys.add_servo_jacobian(q1, start.t + dt, n + m, a);
     }
 
     /// The scaled residual norm used for convergence.

@@ -38,7 +38,7 @@ fn equations(sys: &System, holds: &[(Hold, f64)], q: &[f64], t: f64) -> (Vec<f64
     f.extend(sys.servo_values(q, t));
     let mut j = DenseMatrix::zeros(rows, n);
     sys.add_jacobian(q, 0, 0, &mut j);
-    sys.add_servo_jacobian(q, m, &mut j);
+    sys.add_servo_jacobian(q, t, m, &mut j);
     for (i, (h, target)) in holds.iter().enumerate() {
         f.push(h.function.value(q) - target);
         h.function.add_gradient_row(q, 1.0, m + k + i, &mut j);
@@ -121,12 +121,12 @@ pub fn consistent_start(
         iterations += 1;
     }
     let (f, j) = equations(sys, &targets, q, t);
-    // Velocities: the smallest change to v with J v = [0, ṡ(t), held rates].
+    // Velocities: the smallest change to v with J v = [0, −∂Φ_C/∂t, held rates].
     let m = sys.constraint_count();
     let mut b = vec![0.0; j.rows];
     let mut row = m;
     for s in &sys.servos {
-        let rate = s.target(t).rate;
+        let rate: Vec<f64> = s.time_rate(q, t).iter().map(|r| -r).collect();
         b[row..row + s.rows()].copy_from_slice(&rate);
         row += s.rows();
     }

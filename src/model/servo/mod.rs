@@ -1,7 +1,8 @@
 //! Servo (control) constraints and the actuators that realise them (paper Sec. 4.1,
 //! eqs. 28-30, 42-44).
 //!
-//! A servo constraint prescribes an output of the mechanism, Φ_C(q, t) = y(q) − s(t) = 0,
+//! A servo constraint prescribes an output of the mechanism, Φ_C(q, t) = 0 (eq. 42: a point
+//! y(q) − s(t); here also a joint coordinate, a point's component, a body's orientation),
 //! enforced at t_{n+1} in each step (eq. 30). It has no reaction force of its own: it is
 //! realised by the actuators, generalised forces B^T μ on chosen coordinates (the augmented
 //! joint angles, eq. 44), whose magnitudes μ are extra unknowns of the step. There must be as
@@ -9,40 +10,44 @@
 
 use crate::math::linalg::Sink;
 pub mod actuator;
+pub mod orientation;
 pub mod path;
 
 pub use actuator::{Actuator, Envelope};
+pub use orientation::{AngleServo, OrientationServo};
 
 use crate::math::quadratic::Quadratic;
-use path::{Path, PathSample};
+use path::Path;
 
-/// A rheonomic constraint Φ_C(q, t) = y(q) − s(t).
+/// A rheonomic constraint Φ_C(q, t) = 0 (eq. 42), enforced at t_{n+1} (eq. 30).
 pub trait Servo: Send + Sync {
     /// Name used in messages and output.
     fn name(&self) -> &str;
     /// Number of servo equations.
     fn rows(&self) -> usize;
-    /// The controlled output y(q).
-    fn output(&self, q: &[f64]) -> Vec<f64>;
-    /// The prescribed s(t) with its derivatives.
-    fn target(&self, t: f64) -> PathSample;
-    /// ∂Φ_C/∂q = ∂y/∂q, rows `0..rows`.
-    fn jacobian(&self, q: &[f64], sink: &mut dyn Sink);
+    /// Φ_C(q, t) into `out` (`rows` entries).
+    fn value(&self, q: &[f64], t: f64, out: &mut [f64]);
+    /// ∂Φ_C/∂q at (q, t), rows `0..rows`.
+    fn jacobian(&self, q: &[f64], t: f64, sink: &mut dyn Sink);
+    /// ∂Φ_C/∂t at (q, t): a consistent start's velocities satisfy C v = −∂Φ_C/∂t.
+    fn time_rate(&self, q: &[f64], t: f64) -> Vec<f64>;
     /// Weight w of this servo's equations in the torque-limited step, which minimises
     /// Σ w² |Φ_C|² when the actuators cannot meet the path (1 by default).
     fn weight(&self) -> f64 {
         1.0
     }
+    /// The prescribed target at t, as tabulated under [`Servo::target_columns`].
+    fn target(&self, t: f64) -> Vec<f64>;
     /// The names of the target's components in tables (`target_x`, `target_y`, …).
-    fn target_columns(&self) -> Vec<String> {
-        point_columns(self.rows())
-    }
-    /// Φ_C(q, t).
-    fn value(&self, q: &[f64], t: f64, out: &mut [f64]) {
-        let s = self.target(t).value;
-        for (i, y) in self.output(q).into_iter().enumerate() {
-            out[i] = y - s[i];
-        }
+    fn target_columns(&self) -> Vec<String>;
+    /// The servo error at (q, t) in [`Servo::error_unit`]: |y − s| for a point or a
+    /// coordinate, the angle between the body's and the prescribed orientation.
+    fn error(&self, q: &[f64], t: f64) -> f64;
+    /// The unit of [`Servo::error`] (`m` or `rad`).
+    fn error_unit(&self) -> &'static str;
+    /// The controlled point y(q) and its target s(t) (for pictures), if the output is a point.
+    fn point(&self, _q: &[f64], _t: f64) -> Option<(Vec<f64>, Vec<f64>)> {
+        None
     }
 }
 
@@ -55,21 +60,31 @@ pub fn point_columns(rows: usize) -> Vec<String> {
         .collect()
 }
 
-/// A body point, a particle or a joint coordinate following a path: y(q) = x_P(q), affine in
-/// q (eq. 42).
+/// A body point, a particle, a joint coordinate, or components of a point following a
+/// path: Φ_C = y(q) − s(t) with y affine in q (eq. 42).
 #[derive(Debug, Clone)]
 pub struct PointServo {
     /// Name used in messages and output.
     pub name: String,
-    /// The controlled point x_P(q), affine in q.
+    /// The controlled output y(q), affine in q.
     pub point: Vec<Quadratic>,
     /// The prescribed s(t).
     pub path: Path,
     /// Weight of its equations in the torque-limited step.
     pub weight: f64,
-    /// A single coordinate (a joint's angle or slide) rather than a point: its target is
-    /// one column, `target`.
-    pub scalar: bool,
+    /// The names of the target's columns (one per equation).
+    pub columns: Vec<String>,
+    /// The unit of the output (`m`, or `rad` for a joint angle).
+    pub unit: &'static str,
+    /// Whether y is a whole point (drawn in pictures).
+    pub whole_point: bool,
+}
+
+impl PointServo {
+    /// y(q).
+    pub fn output(&self, q: &[f64]) -> Vec<f64> {
+        self.point.iter().map(|x| x.value(q)).collect()
+    }
 }
 
 impl Servo for PointServo {
@@ -81,29 +96,51 @@ impl Servo for PointServo {
         self.point.len()
     }
 
-    fn output(&self, q: &[f64]) -> Vec<f64> {
-        self.point.iter().map(|x| x.value(q)).collect()
+    fn value(&self, q: &[f64], t: f64, out: &mut [f64]) {
+        let s = self.path.sample(t).value;
+        for (i, y) in self.point.iter().enumerate() {
+            out[i] = y.value(q) - s[i];
+        }
     }
 
-    fn target(&self, t: f64) -> PathSample {
-        self.path.sample(t)
+    fn jacobian(&self, q: &[f64], _t: f64, sink: &mut dyn Sink) {
+        for (row, x) in self.point.iter().enumerate() {
+            x.add_gradient_row(q, 1.0, row, sink);
+        }
+    }
+
+    fn time_rate(&self, _q: &[f64], t: f64) -> Vec<f64> {
+        self.path.sample(t).rate.iter().map(|r| -r).collect()
     }
 
     fn weight(&self) -> f64 {
         self.weight
     }
 
-    fn target_columns(&self) -> Vec<String> {
-        if self.scalar {
-            vec!["target".into()]
-        } else {
-            point_columns(self.rows())
-        }
+    fn target(&self, t: f64) -> Vec<f64> {
+        self.path.sample(t).value
     }
 
-    fn jacobian(&self, q: &[f64], sink: &mut dyn Sink) {
-        for (row, x) in self.point.iter().enumerate() {
-            x.add_gradient_row(q, 1.0, row, sink);
-        }
+    fn target_columns(&self) -> Vec<String> {
+        self.columns.clone()
+    }
+
+    fn error(&self, q: &[f64], t: f64) -> f64 {
+        let s = self.path.sample(t).value;
+        self.output(q)
+            .iter()
+            .zip(&s)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    fn error_unit(&self) -> &'static str {
+        self.unit
+    }
+
+    fn point(&self, q: &[f64], t: f64) -> Option<(Vec<f64>, Vec<f64>)> {
+        self.whole_point
+            .then(|| (self.output(q), self.path.sample(t).value))
     }
 }

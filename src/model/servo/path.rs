@@ -5,6 +5,11 @@
 //! τ = (t − t1)/(t2 − t1) clamped to [0, 1]; p'(τ) = 630 τ⁴(1 − τ)⁴, so the first four
 //! derivatives vanish at both ends. A path through several waypoints chains such segments,
 //! resting at every waypoint; before the first and after the last waypoint it holds still.
+//!
+//! A path from samples is a C² natural cubic spline per coordinate through (or, smoothed,
+//! near) the samples ([`crate::math::spline`]); it is defined only over the samples' span.
+
+use crate::math::spline::CubicSpline;
 
 /// p(τ), p'(τ), p''(τ) of the rest-to-rest polynomial, τ clamped to [0, 1].
 pub fn poly9(tau: f64) -> (f64, f64, f64) {
@@ -38,11 +43,12 @@ pub struct Waypoint {
     pub point: Vec<f64>,
 }
 
-/// A path through waypoints (at least two, strictly increasing times), rest-to-rest between
-/// consecutive waypoints.
+/// A path: through waypoints (at least two, strictly increasing times), rest-to-rest between
+/// consecutive waypoints, or a spline per coordinate through samples.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Path {
     waypoints: Vec<Waypoint>,
+    splines: Vec<CubicSpline>,
 }
 
 /// Value and time derivatives of a path at one time.
@@ -81,7 +87,29 @@ impl Path {
                 ));
             }
         }
-        Ok(Self { waypoints })
+        Ok(Self {
+            waypoints,
+            splines: Vec::new(),
+        })
+    }
+
+    /// A path from samples: one spline per coordinate, all over the same span.
+    pub fn from_splines(splines: Vec<CubicSpline>) -> Result<Self, String> {
+        match splines.first() {
+            None => Err("a path from samples needs at least one column".into()),
+            Some(s) if splines.iter().any(|x| x.span() != s.span()) => {
+                Err("the columns of a path from samples must share their times".into())
+            }
+            Some(_) => Ok(Self {
+                waypoints: Vec::new(),
+                splines,
+            }),
+        }
+    }
+
+    /// The times a path from samples is defined on (`None` for waypoints: all times).
+    pub fn span(&self) -> Option<[f64; 2]> {
+        self.splines.first().map(CubicSpline::span)
     }
 
     /// The single segment from s0 at t1 to sf at t2 (eq. 43).
@@ -94,7 +122,10 @@ impl Path {
 
     /// Number of coordinates of the path.
     pub fn dim(&self) -> usize {
-        self.waypoints[0].point.len()
+        match self.waypoints.first() {
+            Some(w) => w.point.len(),
+            None => self.splines.len(),
+        }
     }
 
     /// The waypoints, in time order.
@@ -104,6 +135,20 @@ impl Path {
 
     /// s(t), ṡ(t), s̈(t).
     pub fn sample(&self, t: f64) -> PathSample {
+        if !self.splines.is_empty() {
+            let (mut value, mut rate, mut acceleration) = (Vec::new(), Vec::new(), Vec::new());
+            for s in &self.splines {
+                let (v, r, a) = s.eval(t);
+                value.push(v);
+                rate.push(r);
+                acceleration.push(a);
+            }
+            return PathSample {
+                value,
+                rate,
+                acceleration,
+            };
+        }
         let w = &self.waypoints;
         let k = w.windows(2).position(|p| t < p[1].t).unwrap_or(w.len() - 2);
         let (a, b) = (&w[k], &w[k + 1]);

@@ -59,6 +59,7 @@ fn orientation_holds(name: &str, body: BodyRef, cx: &Context) -> Vec<Hold> {
 
 /// The rows of the start solve's Jacobian at q0: constraints, then servo equations.
 fn start_rows(cx: &Context) -> Vec<Vec<f64>> {
+    let t0 = cx.span[0];
     let (n, m, k) = (
         cx.sys.dim(),
         cx.sys.constraint_count(),
@@ -66,7 +67,7 @@ fn start_rows(cx: &Context) -> Vec<Vec<f64>> {
     );
     let mut j = DenseMatrix::zeros(m + k, n);
     cx.sys.add_jacobian(&cx.q0, 0, 0, &mut j);
-    cx.sys.add_servo_jacobian(&cx.q0, m, &mut j);
+    cx.sys.add_servo_jacobian(&cx.q0, t0, m, &mut j);
     (0..m + k)
         .map(|r| (0..n).map(|c| j.get(r, c)).collect())
         .collect()

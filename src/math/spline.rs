@@ -1,0 +1,184 @@
+//! Natural cubic splines through samples, and smoothing splines near noisy ones.
+//!
+//! A natural cubic spline s is C² (continuous second derivatives, piecewise cubic) with
+//! s'' = 0 at both ends. In Reinsch's form it is given by its values g_i and second
+//! derivatives γ_i at the knots t_i, with Qᵀg = Rγ (Q the (N × N−2) second-difference matrix,
+//! R the (N−2)² tridiagonal matrix of the hat functions' inner products; Green & Silverman,
+//! *Nonparametric Regression and Generalized Linear Models*, Sec. 2.1). Interpolation: g = y,
+//! Rγ = Qᵀy. Smoothing: the minimiser of Σ (y_i − s(t_i))² + λ ∫ s''² dt solves
+//! (R + λ QᵀQ) γ = Qᵀy, g = y − λ Q γ; λ is chosen so that the RMS of y − g is the samples'
+//! noise level σ (Reinsch's criterion). Both systems are banded and solved by a banded
+//! Cholesky factorisation in O(N).
+
+/// A natural cubic spline by its knots, values and second derivatives.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CubicSpline {
+    t: Vec<f64>,
+    g: Vec<f64>,
+    gamma: Vec<f64>,
+}
+
+/// Solves the symmetric positive definite system with the diagonals `bands[d][i]` = A[i][i+d]
+/// (d = 0, 1, 2) for `b`, by Cholesky: `None` if not positive definite.
+fn solve_banded(bands: &[Vec<f64>; 3], b: &[f64]) -> Option<Vec<f64>> {
+    let m = b.len();
+    // l[d][i] = L[i][i − d].
+    let mut l = [vec![0.0; m], vec![0.0; m], vec![0.0; m]];
+    for i in 0..m {
+        for d in (0..=2.min(i)).rev() {
+            let j = i - d;
+            let mut sum = bands[d][j];
+            for k in (i.saturating_sub(2))..j {
+                sum -= l[i - k][i] * l[j - k][j];
+            }
+            if d == 0 {
+                if sum <= 0.0 || !sum.is_finite() {
+                    return None;
+                }
+                l[0][i] = sum.sqrt();
+            } else {
+                l[d][i] = sum / l[0][j];
+            }
+        }
+    }
+    let mut y = b.to_vec();
+    for i in 0..m {
+        for d in 1..=2.min(i) {
+            y[i] -= l[d][i] * y[i - d];
+        }
+        y[i] /= l[0][i];
+    }
+    for i in (0..m).rev() {
+        for d in 1..=2 {
+            if i + d < m {
+                y[i] -= l[d][i + d] * y[i + d];
+            }
+        }
+        y[i] /= l[0][i];
+    }
+    Some(y)
+}
+
+impl CubicSpline {
+    /// The interpolating natural spline through (t_i, y_i): `Err` unless there are at least
+    /// three samples with strictly increasing finite times and finite values.
+    pub fn interpolating(t: &[f64], y: &[f64]) -> Result<Self, String> {
+        Self::smoothed(t, y, 0.0)
+    }
+
+    /// The smoothing spline whose residual RMS |y − s(t_i)| is `sigma` (or the least-squares
+    /// line, if even that stays within `sigma`).
+    pub fn smoothing(t: &[f64], y: &[f64], sigma: f64) -> Result<Self, String> {
+        let n = t.len() as f64;
+        let target = sigma * sigma * n;
+        let residual =
+            |s: &CubicSpline| -> f64 { s.g.iter().zip(y).map(|(g, y)| (g - y) * (g - y)).sum() };
+        // λ carries the units of h³: bisect on log λ about the mean spacing's cube.
+        let h = (t[t.len() - 1] - t[0]) / (n - 1.0).max(1.0);
+        let (mut lo, mut hi) = (-30.0_f64, 30.0_f64);
+        let at = |e: f64| Self::smoothed(t, y, h.powi(3) * 10f64.powf(e));
+        if residual(&at(hi)?) <= target {
+            return at(hi);
+        }
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if residual(&at(mid)?) < target {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+            if hi - lo < 1e-10 {
+                break;
+            }
+        }
+        at(lo)
+    }
+
+    /// The smoothing spline with the given λ (0: interpolation).
+    fn smoothed(t: &[f64], y: &[f64], lambda: f64) -> Result<Self, String> {
+        let n = t.len();
+        if n < 3 || y.len() != n {
+            return Err(format!(
+                "a spline needs at least three samples with one value each (got {n} times, {} values)",
+                y.len()
+            ));
+        }
+        if let Some(i) =
+            (1..n).find(|&i| t[i] <= t[i - 1] || !t[i].is_finite() || t[i - 1].is_nan())
+        {
+            return Err(format!(
+                "the sample times must be finite and increase: t = {} follows t = {}",
+                t[i],
+                t[i - 1]
+            ));
+        }
+        if let Some(i) = y.iter().position(|v| !v.is_finite()) {
+            return Err(format!("sample {i} is not a finite number"));
+        }
+        let h: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+        let m = n - 2;
+        // Q's column c (knot j = c + 1) has 1/h_{j−1}, −1/h_{j−1} − 1/h_j, 1/h_j at rows j−1..j+1.
+        let q = |c: usize| {
+            let j = c + 1;
+            [1.0 / h[j - 1], -1.0 / h[j - 1] - 1.0 / h[j], 1.0 / h[j]]
+        };
+        let mut bands = [vec![0.0; m], vec![0.0; m], vec![0.0; m]];
+        let mut rhs = vec![0.0; m];
+        for c in 0..m {
+            let j = c + 1;
+            bands[0][c] = (h[j - 1] + h[j]) / 3.0;
+            if c + 1 < m {
+                bands[1][c] = h[j] / 6.0;
+            }
+            rhs[c] = (y[j + 1] - y[j]) / h[j] - (y[j] - y[j - 1]) / h[j - 1];
+            // λ (QᵀQ)_{c, c+d}: the overlap of columns c and c + d (rows j−1..j+1 and j−1+d..j+1+d).
+            for d in 0..=2 {
+                if c + d < m {
+                    let (a, b) = (q(c), q(c + d));
+                    let overlap: f64 = (d..3).map(|r| a[r] * b[r - d]).sum();
+                    bands[d][c] += lambda * overlap;
+                }
+            }
+        }
+        let inner = solve_banded(&bands, &rhs).ok_or("the spline's system is singular")?;
+        let mut gamma = vec![0.0; n];
+        gamma[1..=m].copy_from_slice(&inner);
+        let mut g = y.to_vec();
+        if lambda > 0.0 {
+            for c in 0..m {
+                let col = q(c);
+                for (r, v) in col.iter().enumerate() {
+                    g[c + r] -= lambda * v * inner[c];
+                }
+            }
+        }
+        Ok(Self {
+            t: t.to_vec(),
+            g,
+            gamma,
+        })
+    }
+
+    /// The first and last knot.
+    pub fn span(&self) -> [f64; 2] {
+        [self.t[0], self.t[self.t.len() - 1]]
+    }
+
+    /// s(x), s'(x), s''(x) (x clamped to the knots' span).
+    pub fn eval(&self, x: f64) -> (f64, f64, f64) {
+        let [a0, b0] = self.span();
+        let x = x.clamp(a0, b0);
+        let i = self
+            .t
+            .partition_point(|&k| k <= x)
+            .clamp(1, self.t.len() - 1)
+            - 1;
+        let h = self.t[i + 1] - self.t[i];
+        let (a, b) = ((self.t[i + 1] - x) / h, (x - self.t[i]) / h);
+        let (g0, g1, c0, c1) = (self.g[i], self.g[i + 1], self.gamma[i], self.gamma[i + 1]);
+        let value = a * g0 + b * g1 + ((a * a * a - a) * c0 + (b * b * b - b) * c1) * h * h / 6.0;
+        let slope =
+            (g1 - g0) / h - (3.0 * a * a - 1.0) / 6.0 * h * c0 + (3.0 * b * b - 1.0) / 6.0 * h * c1;
+        (value, slope, a * c0 + b * c1)
+    }
+}

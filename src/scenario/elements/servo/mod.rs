@@ -1,0 +1,79 @@
+//! Servo constraints (`[[servos]]`): an output of the mechanism follows a path. The output is
+//! a body point, a particle, a joint coordinate, a point's component along a direction or a
+//! subset of its coordinates ([`point`]), or a body's orientation ([`orientation`]); the
+//! path is a rest-to-rest poly9 segment, a chain of them, or a spline through samples
+//! ([`path`]).
+
+pub mod orientation;
+pub mod path;
+pub mod point;
+
+use serde::Deserialize;
+
+use crate::scenario::context::Context;
+use crate::scenario::error::ScenarioError;
+pub use path::{PathSpec, WaypointSpec};
+
+/// A servo constraint: an output of the mechanism follows a path.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServoSpec {
+    /// Name used in messages and output.
+    pub name: String,
+    /// The body whose point (or orientation) is controlled.
+    pub body: Option<String>,
+    /// The body-fixed point (default: the body's origin).
+    pub point: Option<Vec<f64>>,
+    /// Instead of `body`: a particle.
+    pub particle: Option<String>,
+    /// A joint whose relative coordinate (angle or slide) follows a one-dimensional path.
+    pub joint: Option<String>,
+    /// What of the body follows the path: `point` (default), `angle` (a planar body's angle)
+    /// or `orientation` (a spatial body's orientation, rotating about `axis`).
+    pub output: Option<String>,
+    /// Only the point's component along this direction (one equation).
+    pub direction: Option<Vec<f64>>,
+    /// Only these coordinates of the point (`"x"`, `"y"`, `"z"`).
+    pub components: Option<Vec<String>>,
+    /// The fixed axis of an orientation path (world frame).
+    pub axis: Option<Vec<f64>>,
+    /// The path the output follows.
+    pub path: PathSpec,
+    /// Weight of the servo equations in the torque-limited step (default 1).
+    pub weight: Option<f64>,
+}
+
+/// Adds the servo constraint.
+pub(crate) fn build(sv: &ServoSpec, cx: &mut Context) -> Result<(), ScenarioError> {
+    let key = |k: &str| format!("servos[{}].{k}", sv.name);
+    let weight = cx
+        .check
+        .positive(&key("weight"), sv.weight.unwrap_or(1.0))?;
+    match sv.output.as_deref().unwrap_or("point") {
+        "point" => point::build(sv, weight, cx),
+        "angle" | "orientation" => orientation::build(sv, weight, cx),
+        other => Err(cx.err(
+            key("output"),
+            format!("unknown output `{other}` (known: point, angle, orientation)"),
+        )),
+    }
+}
+
+/// There must be one actuator per servo equation.
+pub(crate) fn check_count(cx: &Context) -> Result<(), ScenarioError> {
+    let (k, m) = (cx.sys.actuators.len(), cx.sys.servo_count());
+    if k == m {
+        return Ok(());
+    }
+    let why = if k < m {
+        format!(
+            "{k} actuators for {m} servo equations: {} more needed, one per servo equation (a planar point servo has 2 equations, an orientation 3)",
+            m - k
+        )
+    } else {
+        format!(
+            "{k} actuators for {m} servo equations: each servo equation needs exactly one actuator (more actuators than equations are not supported yet)"
+        )
+    };
+    Err(cx.err("actuators", why))
+}
