@@ -8,7 +8,10 @@
 //! Rγ = Qᵀy. Smoothing: the minimiser of Σ (y_i − s(t_i))² + λ ∫ s''² dt solves
 //! (R + λ QᵀQ) γ = Qᵀy, g = y − λ Q γ; λ is chosen so that the RMS of y − g is the samples'
 //! noise level σ (Reinsch's criterion). Both systems are banded and solved by a banded
-//! Cholesky factorisation in O(N).
+//! Cholesky factorisation in O(N). Interpolation without smoothing uses the natural quintic
+//! spline ([`QuinticSpline`]) instead.
+
+use crate::math::linalg::{Sink, SolverKind, newton_matrix};
 
 /// A natural cubic spline by its knots, values and second derivatives.
 #[derive(Debug, Clone, PartialEq)]
@@ -180,5 +183,156 @@ impl CubicSpline {
         let slope =
             (g1 - g0) / h - (3.0 * a * a - 1.0) / 6.0 * h * c0 + (3.0 * b * b - 1.0) / 6.0 * h * c1;
         (value, slope, a * c0 + b * c1)
+    }
+}
+
+/// A natural quintic spline through samples (C⁴, error O(h⁶)): on [t_i, t_{i+1}], with
+/// u = (x − t_i)/h, w = 1 − u, the Lidstone form
+/// s = w f_i + u f_{i+1} + h² [Λ1(w) M_i + Λ1(u) M_{i+1}] + h⁴ [Λ2(w) N_i + Λ2(u) N_{i+1}],
+/// Λ1(u) = (u³ − u)/6, Λ2(u) = (3u⁵ − 10u³ + 7u)/360, so that M_i = s''(t_i) and
+/// N_i = s''''(t_i); s' and s''' continuous at the interior knots and s''' = s'''' = 0 at the
+/// ends give 2(N + 1) equations for the M_i, N_i (a banded system, solved by sparse LU).
+/// Where a path is sampled more coarsely than the steps that follow it, a cubic's O(h⁴)
+/// error between the samples alternates from step to step and excites the mid-point rule's
+/// undamped (−1)ⁿ mode; the quintic's is a hundred times smaller.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QuinticSpline {
+    t: Vec<f64>,
+    f: Vec<f64>,
+    m: Vec<f64>,
+    n: Vec<f64>,
+}
+
+/// Λ1, Λ1′ and Λ2, Λ2′ at u.
+fn lidstone(u: f64) -> [f64; 4] {
+    let u2 = u * u;
+    [
+        (u2 * u - u) / 6.0,
+        (3.0 * u2 - 1.0) / 6.0,
+        (3.0 * u2 * u2 * u - 10.0 * u2 * u + 7.0 * u) / 360.0,
+        (15.0 * u2 * u2 - 30.0 * u2 + 7.0) / 360.0,
+    ]
+}
+
+impl QuinticSpline {
+    /// The natural quintic spline through (t_i, y_i): at least three samples, times rising.
+    pub fn interpolating(t: &[f64], y: &[f64]) -> Result<Self, String> {
+        // The same checks as the cubic's.
+        CubicSpline::interpolating(t, y)?;
+        let k = t.len() - 1;
+        let h: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+        let (mi, ni) = (|i: usize| 2 * i, |i: usize| 2 * i + 1);
+        let mut rhs = vec![0.0; 2 * k + 2];
+        let mut fill = |sink: &mut dyn Sink| {
+            // Ends: N_0 = N_k = 0, s'''(t_0) = s'''(t_k) = 0.
+            sink.add(0, ni(0), 1.0);
+            sink.add(1, ni(k), 1.0);
+            let (h0, hk) = (h[0], h[k - 1]);
+            sink.add(2, mi(1), 1.0 / h0);
+            sink.add(2, mi(0), -1.0 / h0);
+            sink.add(2, ni(0), -h0 / 3.0);
+            sink.add(2, ni(1), -h0 / 6.0);
+            sink.add(3, mi(k), 1.0 / hk);
+            sink.add(3, mi(k - 1), -1.0 / hk);
+            sink.add(3, ni(k - 1), hk / 6.0);
+            sink.add(3, ni(k), hk / 3.0);
+            for i in 1..k {
+                let (a, b) = (h[i - 1], h[i]);
+                let (r1, r3) = (2 * i + 2, 2 * i + 3);
+                // s' continuous at t_i.
+                sink.add(r1, mi(i - 1), a / 6.0);
+                sink.add(r1, mi(i), (a + b) / 3.0);
+                sink.add(r1, mi(i + 1), b / 6.0);
+                sink.add(r1, ni(i - 1), -7.0 * a.powi(3) / 360.0);
+                sink.add(r1, ni(i), -(a.powi(3) + b.powi(3)) / 45.0);
+                sink.add(r1, ni(i + 1), -7.0 * b.powi(3) / 360.0);
+                // s''' continuous at t_i.
+                sink.add(r3, mi(i - 1), -1.0 / a);
+                sink.add(r3, mi(i), 1.0 / a + 1.0 / b);
+                sink.add(r3, mi(i + 1), -1.0 / b);
+                sink.add(r3, ni(i - 1), a / 6.0);
+                sink.add(r3, ni(i), (a + b) / 3.0);
+                sink.add(r3, ni(i + 1), b / 6.0);
+            }
+        };
+        for i in 1..k {
+            rhs[2 * i + 2] = (y[i + 1] - y[i]) / h[i] - (y[i] - y[i - 1]) / h[i - 1];
+        }
+        let mut lu = newton_matrix(2 * k + 2, SolverKind::Sparse);
+        if !lu.factor(&mut fill) {
+            return Err("the quintic spline's system is singular".into());
+        }
+        let x = lu
+            .solve(&rhs)
+            .ok_or("the quintic spline's system is singular")?;
+        Ok(Self {
+            t: t.to_vec(),
+            f: y.to_vec(),
+            m: (0..=k).map(|i| x[mi(i)]).collect(),
+            n: (0..=k).map(|i| x[ni(i)]).collect(),
+        })
+    }
+
+    /// The first and last knot.
+    pub fn span(&self) -> [f64; 2] {
+        [self.t[0], self.t[self.t.len() - 1]]
+    }
+
+    /// s(x), s'(x), s''(x) (x clamped to the knots' span).
+    pub fn eval(&self, x: f64) -> (f64, f64, f64) {
+        let [a0, b0] = self.span();
+        let x = x.clamp(a0, b0);
+        let i = self
+            .t
+            .partition_point(|&k| k <= x)
+            .clamp(1, self.t.len() - 1)
+            - 1;
+        let h = self.t[i + 1] - self.t[i];
+        let u = (x - self.t[i]) / h;
+        let (lu, lw) = (lidstone(u), lidstone(1.0 - u));
+        let (f0, f1, m0, m1, n0, n1) = (
+            self.f[i],
+            self.f[i + 1],
+            self.m[i],
+            self.m[i + 1],
+            self.n[i],
+            self.n[i + 1],
+        );
+        let (h2, h3, h4) = (h * h, h * h * h, h * h * h * h);
+        let value = (1.0 - u) * f0
+            + u * f1
+            + h2 * (lw[0] * m0 + lu[0] * m1)
+            + h4 * (lw[2] * n0 + lu[2] * n1);
+        let slope =
+            (f1 - f0) / h + h * (-lw[1] * m0 + lu[1] * m1) + h3 * (-lw[3] * n0 + lu[3] * n1);
+        let curvature = (1.0 - u) * m0 + u * m1 + h2 * (lw[0] * n0 + lu[0] * n1);
+        (value, slope, curvature)
+    }
+}
+
+/// A path coordinate from samples: the quintic through them, or the cubic smoothing spline.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Spline {
+    /// Interpolating (C⁴).
+    Quintic(QuinticSpline),
+    /// Smoothing or interpolating (C²).
+    Cubic(CubicSpline),
+}
+
+impl Spline {
+    /// The first and last knot.
+    pub fn span(&self) -> [f64; 2] {
+        match self {
+            Spline::Quintic(s) => s.span(),
+            Spline::Cubic(s) => s.span(),
+        }
+    }
+
+    /// s(x), s'(x), s''(x).
+    pub fn eval(&self, x: f64) -> (f64, f64, f64) {
+        match self {
+            Spline::Quintic(s) => s.eval(x),
+            Spline::Cubic(s) => s.eval(x),
+        }
     }
 }

@@ -44,7 +44,8 @@ pub(crate) fn resolve_extends(
 fn merge(base: &mut toml::Table, over: toml::Table) {
     for (key, value) in over {
         match (base.get_mut(&key), value) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            // A servo's path is one value (its kinds exclude each other): replaced whole.
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) if key != "path" => merge(b, o),
             (Some(toml::Value::Array(b)), toml::Value::Array(o))
                 if o.iter().all(|v| v.get("name").is_some())
                     && b.iter().all(|v| v.get("name").is_some()) =>

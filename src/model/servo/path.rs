@@ -6,10 +6,11 @@
 //! derivatives vanish at both ends. A path through several waypoints chains such segments,
 //! resting at every waypoint; before the first and after the last waypoint it holds still.
 //!
-//! A path from samples is a C² natural cubic spline per coordinate through (or, smoothed,
-//! near) the samples ([`crate::math::spline`]); it is defined only over the samples' span.
+//! A path from samples is a natural quintic spline (C⁴) per coordinate through the samples,
+//! or a cubic smoothing spline (C²) near noisy ones ([`crate::math::spline`]); it is defined
+//! only over the samples' span.
 
-use crate::math::spline::CubicSpline;
+use crate::math::spline::Spline;
 
 /// p(τ), p'(τ), p''(τ) of the rest-to-rest polynomial, τ clamped to [0, 1].
 pub fn poly9(tau: f64) -> (f64, f64, f64) {
@@ -48,7 +49,7 @@ pub struct Waypoint {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Path {
     waypoints: Vec<Waypoint>,
-    splines: Vec<CubicSpline>,
+    splines: Vec<Spline>,
 }
 
 /// Value and time derivatives of a path at one time.
@@ -94,7 +95,7 @@ impl Path {
     }
 
     /// A path from samples: one spline per coordinate, all over the same span.
-    pub fn from_splines(splines: Vec<CubicSpline>) -> Result<Self, String> {
+    pub fn from_splines(splines: Vec<Spline>) -> Result<Self, String> {
         match splines.first() {
             None => Err("a path from samples needs at least one column".into()),
             Some(s) if splines.iter().any(|x| x.span() != s.span()) => {
@@ -109,7 +110,7 @@ impl Path {
 
     /// The times a path from samples is defined on (`None` for waypoints: all times).
     pub fn span(&self) -> Option<[f64; 2]> {
-        self.splines.first().map(CubicSpline::span)
+        self.splines.first().map(Spline::span)
     }
 
     /// The single segment from s0 at t1 to sf at t2 (eq. 43).

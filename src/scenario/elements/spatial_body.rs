@@ -56,6 +56,16 @@ fn euler(b: &SpatialBodySpec, cx: &Context) -> Result<[f64; 3], ScenarioError> {
                     ),
                 ));
             }
+            // A flat body (J_i = J_j + J_k) has E_i = 0: no mass on its director i, a singular
+            // step.
+            if e.contains(&0.0) {
+                return Err(check.err(
+                    key("inertia"),
+                    format!(
+                        "{j:?} is a flat body (one J_i equals the sum of the other two): its Euler tensor has a zero entry and the director formulation cannot move it; give it some thickness"
+                    ),
+                ));
+            }
             Ok(e)
         }
         _ => Err(check.err(

@@ -1,12 +1,12 @@
 //! Servo paths (`[[servos]].path`): a rest-to-rest poly9 segment, a chain of them through
-//! waypoints, or a C² spline through (or, smoothed, near) samples read from a CSV file.
+//! waypoints, or a spline through (or, smoothed, near) samples read from a CSV file.
 
 use std::path::Path;
 
 use serde::Deserialize;
 
 use crate::math::num;
-use crate::math::spline::CubicSpline;
+use crate::math::spline::{CubicSpline, QuinticSpline, Spline};
 use crate::model::servo::path::{Path as ServoPath, Waypoint};
 use crate::scenario::error::{Check, ScenarioError};
 
@@ -179,8 +179,9 @@ fn read_samples(
     Ok((t, values))
 }
 
-/// A path from samples: a natural cubic spline per column, smoothed when `smoothing` gives
-/// the samples' noise level; the samples must cover the run.
+/// A path from samples: a natural quintic spline per column through them, or the cubic
+/// smoothing spline when `smoothing` gives the samples' noise level; the samples must cover
+/// the run.
 fn samples_path(
     check: &Check,
     servo: &str,
@@ -214,8 +215,8 @@ fn samples_path(
     let splines = values
         .iter()
         .map(|y| match sigma {
-            Some(s) => CubicSpline::smoothing(&t, y, s),
-            None => CubicSpline::interpolating(&t, y),
+            Some(s) => CubicSpline::smoothing(&t, y, s).map(Spline::Cubic),
+            None => QuinticSpline::interpolating(&t, y).map(Spline::Quintic),
         })
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| check.err(key("csv"), format!("{file}: {e}")))?;
