@@ -204,8 +204,8 @@ fn gimbal_mass(q: &[f64; 3]) -> nalgebra::Matrix3<f64> {
             * Matrix3::from_diagonal(&Vector3::from(inertia[k]))
             * rotations[k].transpose();
         let mut jac = Matrix3::zeros();
-        for c in 0..=k {
-            jac.set_column(c, &axes[c]);
+        for (c, axis) in axes.iter().enumerate().take(k + 1) {
+            jac.set_column(c, axis);
         }
         m += jac.transpose() * i_world * jac;
     }

@@ -65,6 +65,50 @@ fn null_space(a: &DMatrix<f64>, n: usize) -> DMatrix<f64> {
     DMatrix::from_columns(&basis)
 }
 
+/// The analysis needs one actuator per servo equation: with more, the step's torques are a
+/// least-norm choice, whose sensitivity this analysis does not model.
+fn square(system: &System) -> Result<(), String> {
+    if system.actuators.len() > system.servo_count() {
+        return Err("not analysed with more actuators than servo equations (redundant actuation: the step's torques are a least-norm choice)".into());
+    }
+    Ok(())
+}
+
+/// ∂r/∂(q_n, v_n) at the step's solution `x` by central differences of the residual.
+fn start_sensitivity(
+    stepper: &BemStepper,
+    x: &[f64],
+    (q, v): (&[f64], &[f64]),
+    (t, dt): (f64, f64),
+) -> DMatrix<f64> {
+    let (n, big) = (q.len(), x.len());
+    let mut rp = DMatrix::<f64>::zeros(big, 2 * n);
+    for j in 0..2 * n {
+        let h = 1e-7 * (1.0 + if j < n { q[j].abs() } else { v[j - n].abs() });
+        let shifted = |s: f64| {
+            let (mut qs, mut vs) = (q.to_vec(), v.to_vec());
+            if j < n {
+                qs[j] += s;
+            } else {
+                vs[j - n] += s;
+            }
+            let st = StepStart {
+                step: 1,
+                t,
+                dt,
+                q: &qs,
+                v: &vs,
+            };
+            stepper.residual(&st, x)
+        };
+        let (plus, minus) = (shifted(h), shifted(-h));
+        for i in 0..big {
+            rp[(i, j)] = (plus[i] - minus[i]) / (2.0 * h);
+        }
+    }
+    rp
+}
+
 /// Analyses the internal dynamics of the step from (q, v) at time t.
 pub fn internal_dynamics(
     system: &System,
@@ -76,6 +120,7 @@ pub fn internal_dynamics(
 ) -> Result<InternalDynamics, String> {
     let n = system.dim();
     let (m, k) = (system.constraint_count(), system.actuators.len());
+    square(system)?;
     let big = n + m + k;
     let mut stepper = BemStepper::new(system, settings);
     let start = StepStart {
@@ -98,31 +143,7 @@ pub fn internal_dynamics(
         .collect();
     let mut a = DenseMatrix::zeros(big, big);
     stepper.assemble_matrix(&start, &x, &mut a);
-    // ∂r/∂(q_n, v_n) by central differences of the residual.
-    let mut rp = DMatrix::<f64>::zeros(big, 2 * n);
-    for j in 0..2 * n {
-        let h = 1e-7 * (1.0 + if j < n { q[j].abs() } else { v[j - n].abs() });
-        let shifted = |s: f64| {
-            let (mut qs, mut vs) = (q.to_vec(), v.to_vec());
-            if j < n {
-                qs[j] += s;
-            } else {
-                vs[j - n] += s;
-            }
-            let st = StepStart {
-                step: 1,
-                t,
-                dt,
-                q: &qs,
-                v: &vs,
-            };
-            stepper.residual(&st, &x)
-        };
-        let (plus, minus) = (shifted(h), shifted(-h));
-        for i in 0..big {
-            rp[(i, j)] = (plus[i] - minus[i]) / (2.0 * h);
-        }
-    }
+    let rp = start_sensitivity(&stepper, &x, (q, v), (t, dt));
     let a = DMatrix::from_column_slice(big, big, &a.data);
     let lu = a.clone().lu();
     let s = lu

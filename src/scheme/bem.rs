@@ -164,7 +164,7 @@ pub struct BemStepper<'s> {
     /// Number of constraint equations and of servo equations (summed once: the elements are
     /// many).
     constraints: usize,
-    servo_rows: usize,
+    pub(crate) servo_rows: usize,
     /// The step size of the factorisation held in `newton`, if it is valid.
     factored_dt: Option<f64>,
     /// Accelerates the chord iterations of one step.
@@ -290,7 +290,11 @@ impl<'s> BemStepper<'s> {
             rq.iter_mut().zip(&loads).for_each(|(r, l)| *r -= l);
         }
         if !rs.is_empty() {
-            rs.copy_from_slice(&sys.servo_values(q1, start.t + dt));
+            // With more actuators than servo equations the rows past the servo equations are
+            // unused (zero): the redundant step chooses the torques ([`BemStepper::redundant_step`]).
+            let (servo, spare) = rs.split_at_mut(self.servo_rows);
+            servo.copy_from_slice(&sys.servo_values(q1, start.t + dt));
+            spare.fill(0.0);
         }
         for (c, segment) in sys.constraints.iter().zip(&self.segments) {
             let rows = segment.row..segment.row + segment.rows;
@@ -398,6 +402,9 @@ impl<'s> BemStepper<'s> {
         lambda_guess: &[f64],
         mu_guess: &[f64],
     ) -> Result<StepSolution, StepError> {
+        if self.servo_rows < self.system.actuators.len() {
+            return self.redundant_step(start, q_guess, lambda_guess, mu_guess);
+        }
         let limited = self.system.actuators.iter().any(|a| a.is_limited());
         let free = self.newton_step(start, q_guess, lambda_guess, mu_guess);
         if !limited {

@@ -39,7 +39,12 @@ use crate::scheme::envelope::TorqueUnknowns;
 
 /// The dynamics block F (the first `ny` rows and columns) of the Newton matrix `a` and the
 /// right-hand sides [−r_D, −A_μ] of δy = a + S δμ.
-fn dynamics_system(a: &DenseMatrix, r: &[f64], ny: usize, k: usize) -> (DenseMatrix, DenseMatrix) {
+pub(crate) fn dynamics_system(
+    a: &DenseMatrix,
+    r: &[f64],
+    ny: usize,
+    k: usize,
+) -> (DenseMatrix, DenseMatrix) {
     let mut f = DenseMatrix::zeros(ny, ny);
     for j in 0..ny {
         for i in 0..ny {
@@ -102,7 +107,7 @@ fn torque_qp(
 
 /// The update of all unknowns [q, λ̄, μ] from the solved dynamics `sol` = [a, S] and the QP's
 /// torque step: δy = a + S δμ, and δμ landing exactly on an active bound.
-fn full_step(
+pub(crate) fn full_step(
     sol: &DenseMatrix,
     dmu: &[f64],
     active: &[Bound],
@@ -264,7 +269,7 @@ impl BemStepper<'_> {
     /// Newton's method on the dynamics rows with the torques x[n + m..] held, each step
     /// halved until the scaled residual falls: the residual and its norm at the solution, or
     /// `None` when it does not converge.
-    fn solve_dynamics(
+    pub(crate) fn solve_dynamics(
         &mut self,
         (start, u): (&StepStart, &TorqueUnknowns),
         x: &mut [f64],
@@ -375,7 +380,7 @@ impl BemStepper<'_> {
     /// The dynamics solved for the clamped torques of `x`, from its q and λ̄ or, when Newton
     /// fails from there (the unbounded step can be far off), from the constant-velocity
     /// prediction q_n + Δt v_n and from q_n.
-    fn start_dynamics(
+    pub(crate) fn start_dynamics(
         &mut self,
         at: (&StepStart, &TorqueUnknowns),
         x: &mut [f64],
@@ -453,7 +458,7 @@ impl BemStepper<'_> {
     }
 
     /// ∂r/∂[q, λ̄, σ] at the unknowns `x` into `a` ([`TorqueUnknowns`]).
-    fn assemble_unknowns(
+    pub(crate) fn assemble_unknowns(
         &self,
         (start, u): (&StepStart, &TorqueUnknowns),
         x: &[f64],

@@ -5,5 +5,6 @@
 pub mod bem;
 pub mod envelope;
 pub mod limited;
+pub mod redundant;
 pub mod simulate;
 pub mod start;

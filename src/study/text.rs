@@ -288,6 +288,10 @@ pub fn check_lines(scn: &Scenario) -> Result<Vec<String>, Failure> {
         out.push("verdict    no servo constraints: a forward simulation, nothing to follow".into());
         return Ok(out);
     }
+    if sys.actuators.len() > sys.servo_count() {
+        out.push("verdict    not analysed: with more actuators than servo equations each step takes the torques of least weighted norm, and the internal dynamics of that choice are not analysed yet (run the scenario to see whether it follows the path)".into());
+        return Ok(out);
+    }
     let id = internal_dynamics(sys, &m.q0, &m.v0, scn.grid.start, scn.grid.dt, scn.newton)
         .map_err(|e| Failure::Run(format!("{}: the first step fails: {e}", scn.file)))?;
     if id.dimension == 0 {

@@ -47,6 +47,9 @@ pub struct Actuator {
     pub gear: f64,
     /// The motor's torque-speed envelope, in joint units.
     pub envelope: Option<Envelope>,
+    /// With more actuators than servo equations: the weight w of Σ (μ / w)², the norm whose
+    /// minimum chooses the torques (a larger w takes a larger share).
+    pub weight: f64,
 }
 
 impl Actuator {

@@ -5,8 +5,9 @@
 //! y(q) − s(t); here also a joint coordinate, a point's component, a body's orientation),
 //! enforced at t_{n+1} in each step (eq. 30). It has no reaction force of its own: it is
 //! realised by the actuators, generalised forces B^T μ on chosen coordinates (the augmented
-//! joint angles, eq. 44), whose magnitudes μ are extra unknowns of the step. There must be as
-//! many actuators as servo equations.
+//! joint angles, eq. 44), whose magnitudes μ are extra unknowns of the step. There must be at
+//! least as many actuators as servo equations; with more, each step takes the torques of least
+//! weighted norm ([`crate::scheme::redundant`]).
 
 use crate::math::linalg::Sink;
 pub mod actuator;

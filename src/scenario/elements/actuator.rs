@@ -31,6 +31,8 @@ pub struct ActuatorSpec {
     /// The motor's torque-speed envelope, on the motor side (torque μ / r against speed
     /// r ω): `{ stall, no_load_speed }` for a DC motor's line or `{ speed, torque }` points.
     pub envelope: Option<EnvelopeSpec>,
+    /// With more actuators than servo equations: the weight w in Σ (μ / w)² (default 1).
+    pub weight: Option<f64>,
 }
 
 /// A torque-speed envelope on the motor side: the DC line from the stall torque at rest to
@@ -191,6 +193,7 @@ pub(crate) fn build(a: &ActuatorSpec, cx: &mut Context) -> Result<(), ScenarioEr
         limit,
         gear,
         envelope,
+        weight: cx.check.positive(&key("weight"), a.weight.unwrap_or(1.0))?,
     });
     Ok(())
 }

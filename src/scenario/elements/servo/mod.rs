@@ -59,21 +59,24 @@ pub(crate) fn build(sv: &ServoSpec, cx: &mut Context) -> Result<(), ScenarioErro
     }
 }
 
-/// There must be one actuator per servo equation.
+/// There must be at least one actuator per servo equation; with more, each step takes the
+/// torques of least weighted norm ([`crate::scheme::redundant`]).
 pub(crate) fn check_count(cx: &Context) -> Result<(), ScenarioError> {
     let (k, m) = (cx.sys.actuators.len(), cx.sys.servo_count());
-    if k == m {
+    if m == 0 && k > 0 {
+        return Err(cx.err(
+            "actuators",
+            format!("{k} actuators but no servo constraint: an actuator's torque is what a servo constraint asks for (prescribed loads are `servodyn replay`'s)"),
+        ));
+    }
+    if k >= m {
         return Ok(());
     }
-    let why = if k < m {
+    Err(cx.err(
+        "actuators",
         format!(
-            "{k} actuators for {m} servo equations: {} more needed, one per servo equation (a planar point servo has 2 equations, an orientation 3)",
+            "{k} actuators for {m} servo equations: {} more needed, at least one per servo equation (a planar point servo has 2 equations, an orientation 3)",
             m - k
-        )
-    } else {
-        format!(
-            "{k} actuators for {m} servo equations: each servo equation needs exactly one actuator (more actuators than equations are not supported yet)"
-        )
-    };
-    Err(cx.err("actuators", why))
+        ),
+    ))
 }
