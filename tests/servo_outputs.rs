@@ -233,3 +233,22 @@ fn the_acrobot_follows_its_tip_height_and_its_internal_dynamics_are_judged() {
     );
     assert_eq!(end.verdict, Verdict::Unstable);
 }
+
+/// Servos in any mix must be independent: a joint servo and a servo on a point that the same
+/// joint alone moves prescribe one motion twice, and the scenario is refused naming the servo.
+#[test]
+fn dependent_servos_are_refused_at_load() {
+    let text = chain(0.01).replace(
+        "[[servos]]\nname = \"q2\"\njoint = \"j2\"\npath = { to = [-0.6], t1 = 0.0, t2 = 1.5 }\n",
+        "[[servos]]\nname = \"elbow_x\"\nbody = \"l1\"\npoint = [0.0, 1.0]\ncomponents = [\"x\"]\npath = { to = [1.5], t1 = 0.0, t2 = 1.5 }\n",
+    );
+    assert!(text.contains("elbow_x"));
+    let e = servodyn::scenario::from_str(&text, "test.toml", &[])
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        e.contains("servos[elbow_x]") && e.contains("depends on"),
+        "{e}"
+    );
+}

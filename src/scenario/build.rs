@@ -247,11 +247,34 @@ fn constraints_independent(cx: &Context) -> Result<(), ScenarioError> {
             }
         }
     });
-    match dependent {
-        Some((name, k, rows)) => Err(cx.err(
+    if let Some((name, k, rows)) = dependent {
+        return Err(cx.err(
             "joints",
             format!("equation {k} of {rows} of the constraint `{name}` repeats the constraints before it (at the initial state): the model is redundant or over-constrained; remove a joint or free one of its directions"),
-        )),
-        None => Ok(()),
+        ));
     }
+    servos_independent(cx, &mut basis)
+}
+
+/// The servo equations, row by row after the constraints' rows in `basis`, must be
+/// independent at the initial state: otherwise they prescribe one output twice.
+fn servos_independent(cx: &Context, basis: &mut Vec<Vec<f64>>) -> Result<(), ScenarioError> {
+    let sys = &cx.sys;
+    let n = sys.dim();
+    let mut c = DenseMatrix::zeros(sys.servo_count(), n);
+    sys.add_servo_jacobian(&cx.q0, cx.span[0], 0, &mut c);
+    let mut row = 0;
+    for s in &sys.servos {
+        for k in 0..s.rows() {
+            let r: Vec<f64> = (0..n).map(|j| c.get(row + k, j)).collect();
+            if !extend_orthonormal(basis, r) {
+                return Err(cx.err(
+                    format!("servos[{}]", s.name()),
+                    format!("equation {} of {} depends on the constraints and the servo equations before it (at the initial state): two servos prescribe the same motion; drop one or choose another output", k + 1, s.rows()),
+                ));
+            }
+        }
+        row += s.rows();
+    }
+    Ok(())
 }
