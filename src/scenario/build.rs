@@ -63,6 +63,7 @@ pub(crate) fn build(
     }
     each(&spec.springs, &mut cx, spring::build)?;
     each(&spec.dampers, &mut cx, damper::build)?;
+    each(&spec.couplings, &mut cx, super::elements::coupling::build)?;
     each(&spec.actuators, &mut cx, actuator::build)?;
     each(&spec.servos, &mut cx, servo::build)?;
     servo::check_count(&cx)?;
@@ -196,9 +197,10 @@ fn initial_state_consistent(cx: &Context) -> Result<(), ScenarioError> {
     let mut worst: Option<(String, f64, &str)> = None;
     sys.for_each_constraint(|row, c| {
         for k in row..row + c.rows() {
-            for (value, scale, what) in
-                [(phi[k], scale_q, "position"), (gv[k], scale_v, "velocity")]
-            {
+            for (value, scale, what) in [
+                (phi[k], scale_q, "positions"),
+                (gv[k], scale_v, "velocities"),
+            ] {
                 let rel = value.abs() / scale;
                 if rel > 1e-9 && worst.as_ref().is_none_or(|w| rel > w.1) {
                     worst = Some((c.name().to_string(), rel, what));
@@ -210,7 +212,7 @@ fn initial_state_consistent(cx: &Context) -> Result<(), ScenarioError> {
         Some((name, rel, what)) => Err(cx.err(
             "bodies",
             format!(
-                "the initial {what}s violate the constraint `{name}` (relative violation {rel:.3e}); check the bodies' `position`/`angle`/`velocity` against the joints"
+                "the initial {what} violate the constraint `{name}` (relative violation {rel:.3e}); check the bodies' `position`/`angle`/`velocity` against the joints"
             ),
         )),
         None => Ok(()),

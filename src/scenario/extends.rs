@@ -41,7 +41,7 @@ pub(crate) fn resolve_extends(
     Ok(merged)
 }
 
-fn merge(base: &mut toml::Table, over: toml::Table) {
+pub(crate) fn merge(base: &mut toml::Table, over: toml::Table) {
     for (key, value) in over {
         match (base.get_mut(&key), value) {
             // A servo's path is one value (its kinds exclude each other): replaced whole.

@@ -46,6 +46,9 @@ pub struct ScenarioFile {
     /// whose exact dissipation enters the energy balance.
     #[serde(default)]
     pub dampers: Vec<DamperSpec>,
+    /// `[[couplings]]`: a joint coordinate tied linearly to another (a URDF `<mimic>`).
+    #[serde(default)]
+    pub couplings: Vec<crate::scenario::elements::coupling::CouplingSpec>,
     /// `[[spatial_bodies]]`: spatial director bodies (12 coordinates).
     #[serde(default)]
     pub spatial_bodies: Vec<SpatialBodySpec>,

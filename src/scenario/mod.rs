@@ -15,6 +15,7 @@ pub mod file;
 mod locate;
 pub mod overrides;
 mod settings;
+pub mod urdf;
 
 use std::path::Path;
 
@@ -82,9 +83,28 @@ pub fn read_input(path: &Path) -> Result<String, String> {
     Ok(text)
 }
 
-/// Reads a scenario file, applies `--set KEY=VALUE` overrides and builds the mechanism.
+/// The scenario a URDF file given alone stands for: its robot at the zero configuration and
+/// at rest under gravity, no actuators, one second.
+fn implied_by_urdf(path: &Path) -> String {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    format!(
+        "description = \"{name}: the robot at its zero configuration, released at rest under gravity\"\nmodel = {{ urdf = {name:?} }}\ngravity = [0.0, 0.0, -9.81]\n[time]\ndt = 0.001\nend = 1.0\n"
+    )
+}
+
+/// Reads a scenario file (or a URDF robot description, [`urdf`]), applies `--set KEY=VALUE`
+/// overrides and builds the mechanism.
 pub fn load(path: &Path, overrides: &[String]) -> Result<Scenario, ScenarioError> {
     let file = path.display().to_string();
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("urdf"))
+    {
+        return from_str(&implied_by_urdf(path), &file, overrides);
+    }
     let text = read_input(path).map_err(|message| ScenarioError::Io {
         file: file.clone(),
         message,
@@ -99,13 +119,14 @@ pub fn from_str(text: &str, file: &str, overrides: &[String]) -> Result<Scenario
         message: locate::suggest_field(&message),
     };
     let table: toml::Table = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
-    let extends = table.contains_key("extends");
+    let extends = table.contains_key("extends") || table.contains_key("model");
     if overrides.is_empty() && !extends {
         // Straight from the text, so that errors point at the file's lines.
         let spec: ScenarioFile = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
         return finish(spec, table, text, file);
     }
     let base = extends::resolve_extends(table, Path::new(file), 0)?;
+    let base = with_model(base, file)?;
     let mut table = base.clone();
     for arg in overrides {
         apply_override(&mut table, arg)?;
@@ -119,6 +140,47 @@ pub fn from_str(text: &str, file: &str, overrides: &[String]) -> Result<Scenario
         Err(e @ ScenarioError::Parse { .. }) => Err(blame(base, overrides).unwrap_or(e)),
         other => other,
     }
+}
+
+/// The scenario's table over the mechanism of its `[model] urdf` file (relative to the
+/// scenario), with the URDF's effort limits on the actuators that give no limit of their own.
+fn with_model(mut table: toml::Table, file: &str) -> Result<toml::Table, ScenarioError> {
+    let Some(model) = table.remove("model") else {
+        return Ok(table);
+    };
+    let invalid = |message: &str| ScenarioError::Invalid {
+        file: file.to_string(),
+        key: "model.urdf".into(),
+        message: message.into(),
+    };
+    let urdf_name = match model.as_table().map(|m| (m.len(), m.get("urdf"))) {
+        Some((1, Some(toml::Value::String(s)))) => s.clone(),
+        _ => {
+            return Err(invalid(
+                "expected `model = { urdf = \"robot.urdf\" }` (a URDF file, relative to the scenario)",
+            ));
+        }
+    };
+    let dir = Path::new(file).parent().unwrap_or(Path::new("."));
+    let path = dir.join(&urdf_name);
+    let (mut merged, efforts) = urdf::model_table(&path, &path.display().to_string())?;
+    extends::merge(&mut merged, table);
+    if let Some(toml::Value::Array(actuators)) = merged.get_mut("actuators") {
+        for a in actuators.iter_mut().filter_map(toml::Value::as_table_mut) {
+            let joint = a
+                .get("joint")
+                .and_then(toml::Value::as_str)
+                .map(str::to_string);
+            let effort = joint.and_then(|j| efforts.get(&j).copied());
+            if let Some(e) = effort
+                && !a.contains_key("limit")
+                && !a.contains_key("motor_limit")
+            {
+                a.insert("limit".into(), toml::Value::Float(e));
+            }
+        }
+    }
+    Ok(merged)
 }
 
 /// The error of the first `--set` override after which the table no longer reads as a

@@ -406,7 +406,15 @@ impl<'s> BemStepper<'s> {
             return self.redundant_step(start, q_guess, lambda_guess, mu_guess);
         }
         let limited = self.system.actuators.iter().any(|a| a.is_limited());
-        let free = self.newton_step(start, q_guess, lambda_guess, mu_guess);
+        let mut free = self.newton_step(start, q_guess, lambda_guess, mu_guess);
+        if free.is_err() && self.settings.reuse_across_steps {
+            // A chord matrix kept from earlier steps can stall the iteration short of the
+            // tolerance (seen on a URDF arm in free fall): the step is tried again with a
+            // fresh factorisation of its own.
+            self.settings.reuse_across_steps = false;
+            free = self.newton_step(start, q_guess, lambda_guess, mu_guess);
+            self.settings.reuse_across_steps = true;
+        }
         if !limited {
             return free;
         }

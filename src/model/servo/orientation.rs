@@ -101,7 +101,7 @@ const PAIRS: [(usize, usize); 3] = [(1, 2), (2, 0), (0, 1)];
 pub struct OrientationServo {
     /// Name used in messages and output.
     pub name: String,
-    /// The body's directors d_i(q) in world coordinates, d_i[c] its component c.
+    /// The body's directors d_i(q) in world coordinates (`directors[i][c]`: component c).
     pub directors: [[Quadratic; 3]; 3],
     /// The fixed axis a (unit).
     pub axis: [f64; 3],

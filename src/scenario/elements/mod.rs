@@ -2,6 +2,7 @@
 //! build step into the shared build context (`scenario/context.rs`).
 
 pub mod actuator;
+pub mod coupling;
 pub mod damper;
 pub mod friction;
 pub(crate) mod joints;

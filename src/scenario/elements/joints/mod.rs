@@ -7,7 +7,7 @@
 mod planar_prismatic;
 mod planar_revolute;
 mod spatial_prismatic;
-mod spatial_revolute;
+pub(crate) mod spatial_revolute;
 mod spherical;
 
 use crate::math::num;

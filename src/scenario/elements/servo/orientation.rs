@@ -1,6 +1,6 @@
 //! Orientation servo outputs: a planar body's angle (`output = "angle"`) or a spatial body's
 //! orientation rotating about a fixed `axis` (`output = "orientation"`), each following a
-//! path of the angle θ(t) [rad] ([`crate::model::servo::orientation`]).
+//! path of the angle θ(t) in rad ([`crate::model::servo::orientation`]).
 
 use crate::model::mechanism::{BodyRef, ServoRecord};
 use crate::model::servo::{AngleServo, OrientationServo, Servo};
