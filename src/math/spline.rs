@@ -13,6 +13,15 @@
 
 use crate::math::linalg::{Sink, SolverKind, newton_matrix};
 
+/// The interval [t_i, t_{i+1}] holding x (clamped to the knots' span), its length h and
+/// x's place u = (x − t_i)/h in it.
+fn interval(t: &[f64], x: f64) -> (usize, f64, f64) {
+    let x = x.clamp(t[0], t[t.len() - 1]);
+    let i = t.partition_point(|&k| k <= x).clamp(1, t.len() - 1) - 1;
+    let h = t[i + 1] - t[i];
+    (i, h, (x - t[i]) / h)
+}
+
 /// A natural cubic spline by its knots, values and second derivatives.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CubicSpline {
@@ -169,15 +178,8 @@ impl CubicSpline {
 
     /// s(x), s'(x), s''(x) (x clamped to the knots' span).
     pub fn eval(&self, x: f64) -> (f64, f64, f64) {
-        let [a0, b0] = self.span();
-        let x = x.clamp(a0, b0);
-        let i = self
-            .t
-            .partition_point(|&k| k <= x)
-            .clamp(1, self.t.len() - 1)
-            - 1;
-        let h = self.t[i + 1] - self.t[i];
-        let (a, b) = ((self.t[i + 1] - x) / h, (x - self.t[i]) / h);
+        let (i, h, b) = interval(&self.t, x);
+        let a = 1.0 - b;
         let (g0, g1, c0, c1) = (self.g[i], self.g[i + 1], self.gamma[i], self.gamma[i + 1]);
         let value = a * g0 + b * g1 + ((a * a * a - a) * c0 + (b * b * b - b) * c1) * h * h / 6.0;
         let slope =
@@ -280,15 +282,7 @@ impl QuinticSpline {
 
     /// s(x), s'(x), s''(x) (x clamped to the knots' span).
     pub fn eval(&self, x: f64) -> (f64, f64, f64) {
-        let [a0, b0] = self.span();
-        let x = x.clamp(a0, b0);
-        let i = self
-            .t
-            .partition_point(|&k| k <= x)
-            .clamp(1, self.t.len() - 1)
-            - 1;
-        let h = self.t[i + 1] - self.t[i];
-        let u = (x - self.t[i]) / h;
+        let (i, h, u) = interval(&self.t, x);
         let (lu, lw) = (lidstone(u), lidstone(1.0 - u));
         let (f0, f1, m0, m1, n0, n1) = (
             self.f[i],

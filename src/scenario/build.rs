@@ -24,6 +24,12 @@ pub(crate) fn build(
     let check = Check { file };
     let grid = settings::time_grid(&check, &spec.time)?;
     let newton = settings::newton(&check, &spec.newton)?;
+    if spec.output.every == Some(0) {
+        return Err(check.err(
+            "output.every",
+            "must be at least 1 (every K-th state is written)",
+        ));
+    }
     unique_names(spec, &check)?;
     if spec.bodies.is_empty() && spec.particles.is_empty() && spec.spatial_bodies.is_empty() {
         return Err(check.err(

@@ -69,6 +69,17 @@ pub struct ScenarioFile {
     /// Settings that `servodyn compare` runs when given none on the command line.
     #[serde(default)]
     pub compare: Option<CompareSpec>,
+    /// What the output files hold (`[output]`).
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+/// `[output]`: decimation of the written tables.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Write every K-th state (and energy) row, and the last; K ≥ 1 (default 1: every step).
+    pub every: Option<usize>,
 }
 
 /// The comparisons of a scenario file: damping values and/or sweeps over keys.

@@ -79,6 +79,19 @@ pub struct StepError {
     pub reason: String,
 }
 
+impl StepError {
+    /// The failure of the step from `start` after `iterations`, at scaled residual `residual`.
+    pub fn at(start: &StepStart, iterations: usize, residual: f64, reason: String) -> Self {
+        StepError {
+            step: start.step,
+            time: start.t + start.dt,
+            iterations,
+            residual,
+            reason,
+        }
+    }
+}
+
 /// The converged step.
 #[derive(Debug, Clone)]
 pub struct StepSolution {

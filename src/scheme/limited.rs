@@ -61,6 +61,32 @@ pub(crate) fn dynamics_system(
     (f, rhs)
 }
 
+/// The servo residual e after the predicted dynamics step and its sensitivity H = C S
+/// (s × k) to the torques, from the Newton matrix `a`, the residual `r` and the solved
+/// dynamics `sol` = [a, S]: e = r_S + C a.
+pub(crate) fn servo_model(
+    a: &DenseMatrix,
+    r: &[f64],
+    sol: &DenseMatrix,
+    s: usize,
+) -> (Vec<f64>, DenseMatrix) {
+    let (ny, k) = (sol.rows, sol.cols - 1);
+    let mut e = r[ny..ny + s].to_vec();
+    let mut h = DenseMatrix::zeros(s, k);
+    for row in 0..s {
+        for c in 0..ny {
+            let cij = a.get(ny + row, c);
+            if cij != 0.0 {
+                e[row] += cij * sol.get(c, 0);
+                for j in 0..k {
+                    h.data[j * s + row] += cij * sol.get(c, j + 1);
+                }
+            }
+        }
+    }
+    (e, h)
+}
+
 /// The box QP of the torque update, from the solved dynamics `sol` = [a, S]: e = r_S + C a,
 /// H = C S, P = Hᵀ W² H, q = Hᵀ W² e, and the bounds shifted by the current torques `mu`.
 fn torque_qp(
@@ -72,20 +98,7 @@ fn torque_qp(
     mu: &[f64],
 ) -> BoxQp {
     let k = mu.len();
-    let ny = r.len() - k;
-    let mut e = r[ny..].to_vec();
-    let mut h = DenseMatrix::zeros(k, k);
-    for row in 0..k {
-        for c in 0..ny {
-            let cij = a.get(ny + row, c);
-            if cij != 0.0 {
-                e[row] += cij * sol.get(c, 0);
-                for j in 0..k {
-                    h.data[j * k + row] += cij * sol.get(c, j + 1);
-                }
-            }
-        }
-    }
+    let (e, h) = servo_model(a, r, sol, k);
     let mut p = DenseMatrix::zeros(k, k);
     let mut q = vec![0.0; k];
     for i in 0..k {
@@ -515,12 +528,8 @@ impl BemStepper<'_> {
             .iter()
             .flat_map(|s| std::iter::repeat_n(s.weight(), s.rows()))
             .collect();
-        let fail = |iterations, residual, reason: String| StepError {
-            step: start.step,
-            time: start.t + start.dt,
-            iterations,
-            residual,
-            reason,
+        let fail = |iterations, residual, reason: String| {
+            StepError::at(start, iterations, residual, reason)
         };
         let mut inner = 0;
         let mut secant = Secant::default();

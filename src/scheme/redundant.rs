@@ -20,27 +20,7 @@ use crate::math::boxqp::{Bound, BoxQp};
 use crate::math::linalg::DenseMatrix;
 use crate::scheme::bem::{BemStepper, StepError, StepSolution, StepStart};
 use crate::scheme::envelope::TorqueUnknowns;
-use crate::scheme::limited::{dynamics_system, full_step};
-
-/// The servo residual e after the predicted dynamics step and its sensitivity H = C S (s × k)
-/// from the Newton matrix `a`, the residual `r` and the solved dynamics `sol` = [a, S].
-fn servo_model(a: &DenseMatrix, r: &[f64], sol: &DenseMatrix, s: usize) -> (Vec<f64>, DenseMatrix) {
-    let (ny, k) = (sol.rows, sol.cols - 1);
-    let mut e = r[ny..ny + s].to_vec();
-    let mut h = DenseMatrix::zeros(s, k);
-    for row in 0..s {
-        for c in 0..ny {
-            let cij = a.get(ny + row, c);
-            if cij != 0.0 {
-                e[row] += cij * sol.get(c, 0);
-                for j in 0..k {
-                    h.data[j * s + row] += cij * sol.get(c, j + 1);
-                }
-            }
-        }
-    }
-    (e, h)
-}
+use crate::scheme::limited::{dynamics_system, full_step, servo_model};
 
 /// The least-norm torques on the linearised servo equations, without bounds:
 /// μ′ = W² Hᵀ (H W² Hᵀ)⁻¹ c with c = H μ − e.
@@ -131,12 +111,8 @@ impl BemStepper<'_> {
         let bounds: Vec<[f64; 2]> = sys.actuators.iter().map(|a| a.bounds()).collect();
         let limited = sys.actuators.iter().any(|a| a.limit.is_some());
         let w: Vec<f64> = sys.actuators.iter().map(|a| a.weight).collect();
-        let fail = |iterations, residual, reason: String| StepError {
-            step: start.step,
-            time: start.t + start.dt,
-            iterations,
-            residual,
-            reason,
+        let fail = |iterations, residual, reason: String| {
+            StepError::at(start, iterations, residual, reason)
         };
         if sys.actuators.iter().any(|a| a.envelope.is_some()) {
             return Err(fail(

@@ -155,6 +155,9 @@ fn max_abs(x: &[f64]) -> f64 {
     x.iter().fold(0.0, |m, v| m.max(v.abs()))
 }
 
+/// The reason of a run stopped by [`simulate_until`]'s `stop`.
+pub const INTERRUPTED: &str = "interrupted";
+
 /// Integrates from (q0, v0) over the grid with the BEM scheme.
 pub fn simulate(
     system: &System,
@@ -174,6 +177,20 @@ pub fn simulate_observed(
     grid: TimeGrid,
     settings: NewtonSettings,
     after_step: &mut dyn FnMut(usize),
+) -> Result<Trajectory, RunError> {
+    simulate_until(system, (q0, v0), grid, settings, after_step, &|| false)
+}
+
+/// [`simulate_observed`], stopping after the step at which `stop()` first returns true (a
+/// signal, say): the run up to there comes back as a [`RunError`] whose reason is
+/// `interrupted`.
+pub fn simulate_until(
+    system: &System,
+    (q0, v0): (Vec<f64>, Vec<f64>),
+    grid: TimeGrid,
+    settings: NewtonSettings,
+    after_step: &mut dyn FnMut(usize),
+    stop: &dyn Fn() -> bool,
 ) -> Result<Trajectory, RunError> {
     let mut stepper = BemStepper::new(system, settings);
     let mut traj = Trajectory::default();
@@ -252,6 +269,18 @@ pub fn simulate_observed(
         traj.v.push(solution.v);
         traj.lambda.push(solution.lambda);
         after_step(n + 1);
+        if stop() && n + 1 < grid.steps {
+            return Err(RunError {
+                error: StepError {
+                    step: n + 2,
+                    time: grid.time(n + 1),
+                    iterations: 0,
+                    residual: f64::NAN,
+                    reason: INTERRUPTED.into(),
+                },
+                partial: Box::new(traj),
+            });
+        }
     }
     Ok(traj)
 }

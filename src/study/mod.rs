@@ -130,15 +130,73 @@ impl Completed {
         internal: Option<&[Option<(f64, f64)>]>,
     ) -> Result<Vec<(String, Vec<u8>)>, Failure> {
         let m = &self.scenario.mechanism;
-        let states = states_table(m, &m.system.servos, &self.trajectory, internal);
+        let every = self.scenario.spec.output.every.unwrap_or(1);
+        let states = decimate_states(
+            states_table(m, &m.system.servos, &self.trajectory, internal),
+            every,
+        );
         let mut tables = vec![
             ("states.csv", states),
-            ("energy.csv", energy_table(&self.trajectory)),
+            (
+                "energy.csv",
+                decimate_energy(energy_table(&self.trajectory), every),
+            ),
         ];
         if !m.system.actuators.is_empty() {
             tables.push(("torques.csv", torques_table(m, &self.trajectory)));
         }
         render(tables)
+    }
+}
+
+/// The rows n = 0, K, 2K, … and the last of a table with one row per state.
+fn written_rows(count: usize, every: usize) -> impl Iterator<Item = usize> {
+    (0..count).filter(move |&n| n % every == 0 || n + 1 == count)
+}
+
+/// `states.csv` decimated to every K-th row (and the last), rows unchanged.
+pub fn decimate_states(t: Table, every: usize) -> Table {
+    if every <= 1 {
+        return t;
+    }
+    let rows = written_rows(t.rows.len(), every)
+        .map(|n| t.rows[n].clone())
+        .collect();
+    Table {
+        header: t.header,
+        rows,
+    }
+}
+
+/// `energy.csv` decimated to every K-th row (and the last): energies, dissipation and input
+/// work as at that state (accumulated over every step), the residual column the largest
+/// |R_n| of the steps since the previous written row.
+pub fn decimate_energy(t: Table, every: usize) -> Table {
+    if every <= 1 {
+        return t;
+    }
+    let residual = t
+        .header
+        .iter()
+        .position(|h| h == "residual")
+        .expect("energy.csv has a residual column");
+    let mut last = 0;
+    let rows = written_rows(t.rows.len(), every)
+        .map(|n| {
+            let mut row = t.rows[n].clone();
+            if n > 0 {
+                row[residual] = t.rows[last + 1..=n]
+                    .iter()
+                    .map(|r| r[residual].abs())
+                    .fold(0.0, f64::max);
+            }
+            last = n;
+            row
+        })
+        .collect();
+    Table {
+        header: t.header,
+        rows,
     }
 }
 
@@ -190,17 +248,36 @@ pub fn run_observed(
     scenario: Scenario,
     progress: &mut dyn FnMut(usize),
 ) -> (Completed, Option<String>) {
+    run_interruptible(scenario, progress, &|| false)
+}
+
+/// [`run_observed`], stopping once `stop()` returns true (after the step in progress): the
+/// failure then says the run was interrupted and where.
+pub fn run_interruptible(
+    scenario: Scenario,
+    progress: &mut dyn FnMut(usize),
+    stop: &dyn Fn() -> bool,
+) -> (Completed, Option<String>) {
     let m = &scenario.mechanism;
-    let result = crate::scheme::simulate::simulate_observed(
+    let result = crate::scheme::simulate::simulate_until(
         &m.system,
-        m.q0.clone(),
-        m.v0.clone(),
+        (m.q0.clone(), m.v0.clone()),
         scenario.grid,
         scenario.newton,
         progress,
+        stop,
     );
     let (trajectory, failure) = match result {
         Ok(t) => (t, None),
+        Err(e) if e.error.reason == crate::scheme::simulate::INTERRUPTED => {
+            let at = e.partial.energy.last().map_or(0.0, |x| x.t);
+            let msg = format!(
+                "{}: interrupted (SIGINT or SIGTERM) after step {} at t = {at:.6} s",
+                scenario.file,
+                e.error.step - 1
+            );
+            (*e.partial, Some(msg))
+        }
         Err(e) => {
             let mut msg = format!("{}: {}", scenario.file, e.error);
             if !m.system.servos.is_empty() {

@@ -51,6 +51,12 @@ struct Cli {
     /// Print errors only: no summary, no progress bar.
     #[arg(long, short, global = true)]
     quiet: bool,
+    /// Write every K-th state row of states.csv and energy.csv (and the last), as
+    /// `[output] every = K`: the energy rows keep the accumulated dissipation and input work,
+    /// their residual column is the largest |R_n| since the previous written row; torques.csv
+    /// keeps every step (replay needs them).
+    #[arg(long, global = true, value_name = "K", value_parser = clap::value_parser!(u64).range(1..))]
+    every: Option<u64>,
 }
 
 /// The long help of `run`; the states.csv columns come from the list the files follow.
@@ -255,13 +261,24 @@ fn main() -> ExitCode {
     // The Newton systems are small: threads pay off across the settings of a comparison,
     // not inside one factorisation.
     faer::set_global_parallelism(faer::Par::Seq);
+    // --every K is the override output.every = K, after the command's own --set.
+    let every: Vec<String> = cli
+        .every
+        .map(|k| format!("output.every={k}"))
+        .into_iter()
+        .collect();
+    let with_every = |set: Vec<String>| {
+        set.into_iter()
+            .chain(every.iter().cloned())
+            .collect::<Vec<_>>()
+    };
     let result = match cli.command {
         Command::Run {
             scenario,
             out,
             set,
             torque_limit,
-        } => run::run(&scenario, &out, &set, &torque_limit, opts),
+        } => run::run(&scenario, &out, &with_every(set), &torque_limit, opts),
         Command::Compare {
             scenario,
             damping,
@@ -274,7 +291,7 @@ fn main() -> ExitCode {
             &scenario,
             &out,
             &compare::CompareOptions {
-                set,
+                set: with_every(set),
                 damping,
                 sweeps: sweep,
                 limits: torque_limit,

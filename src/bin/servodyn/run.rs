@@ -3,7 +3,9 @@
 use std::path::Path;
 
 use servodyn::study::text::model_lines;
-use servodyn::study::{Failure, check_memory, memory_estimate, run_observed};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use servodyn::study::{Failure, check_memory, memory_estimate, run_interruptible};
 
 use crate::out::{OutputOptions, Progress, load, publish, stage, write};
 
@@ -24,7 +26,13 @@ pub fn run(
         "{bar:40} step {pos}/{len}, {elapsed}, about {eta} to go",
         opts.quiet,
     );
-    let (done, failure) = run_observed(scenario, &mut |n| bar.set(n));
+    // SIGINT and SIGTERM stop the run after the step in progress; what it computed is written
+    // and published with PARTIAL.txt, as for a failure.
+    static STOP: AtomicBool = AtomicBool::new(false);
+    let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
+    let (done, failure) = run_interruptible(scenario, &mut |n| bar.set(n), &|| {
+        STOP.load(Ordering::SeqCst)
+    });
     bar.finish();
     // The internal-dynamics series is computed once, for the files and the summary.
     let internal = done.internal_dynamics();

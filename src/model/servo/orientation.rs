@@ -123,6 +123,14 @@ impl OrientationServo {
         (r, rate)
     }
 
+    /// The axial vector of skew(Rᵀ D) (the servo equations) and tr(Rᵀ D) at (q, t).
+    fn axial(&self, q: &[f64], t: f64) -> ([f64; 3], f64) {
+        let (r, _) = self.axes(t);
+        let d = self.director_values(q);
+        let axial = PAIRS.map(|(i, j)| 0.5 * (dot(&d[i], &r[j]) - dot(&d[j], &r[i])));
+        (axial, (0..3).map(|i| dot(&r[i], &d[i])).sum())
+    }
+
     /// d_i(q).
     fn director_values(&self, q: &[f64]) -> [[f64; 3]; 3] {
         std::array::from_fn(|i| std::array::from_fn(|c| self.directors[i][c].value(q)))
@@ -143,11 +151,7 @@ impl Servo for OrientationServo {
     }
 
     fn value(&self, q: &[f64], t: f64, out: &mut [f64]) {
-        let (r, _) = self.axes(t);
-        let d = self.director_values(q);
-        for (row, &(i, j)) in PAIRS.iter().enumerate() {
-            out[row] = 0.5 * (dot(&d[i], &r[j]) - dot(&d[j], &r[i]));
-        }
+        out[..3].copy_from_slice(&self.axial(q, t).0);
     }
 
     fn jacobian(&self, q: &[f64], t: f64, sink: &mut dyn Sink) {
@@ -183,16 +187,9 @@ impl Servo for OrientationServo {
 
     /// The angle of Rᵀ D: atan2(|axial(Rᵀ D)|, (tr(Rᵀ D) − 1)/2).
     fn error(&self, q: &[f64], t: f64) -> f64 {
-        let (r, _) = self.axes(t);
-        let d = self.director_values(q);
-        let trace: f64 = (0..3).map(|i| dot(&r[i], &d[i])).sum();
-        let axial: f64 = PAIRS
-            .iter()
-            .map(|&(i, j)| 0.5 * (dot(&d[i], &r[j]) - dot(&d[j], &r[i])))
-            .map(|x| x * x)
-            .sum::<f64>()
-            .sqrt();
-        axial.atan2(0.5 * (trace - 1.0))
+        let (axial, trace) = self.axial(q, t);
+        let sin = axial.iter().map(|x| x * x).sum::<f64>().sqrt();
+        sin.atan2(0.5 * (trace - 1.0))
     }
 
     fn error_unit(&self) -> &'static str {
