@@ -499,3 +499,28 @@ fn unsupported_elements_are_refused_naming_the_file_and_the_element() {
         "{bad_model}"
     );
 }
+
+#[test]
+fn position_limits_are_reported_not_enforced() {
+    let s = shipped("panda_joint_space.toml", &["time.end=0.05"]);
+    let traj = run(&s);
+    let summary = servodyn::analysis::summary::Summary::of(
+        &s.mechanism,
+        &s.mechanism.system.servos,
+        &traj,
+        s.grid.dt,
+    );
+    // The URDF's zero puts joint 4 outside its range [−3.0718, −0.0698]: reported, and the run
+    // goes on (the limits are not enforced).
+    let names: Vec<&str> = summary.left_range.iter().map(|r| r.0.as_str()).collect();
+    assert_eq!(names, ["panda_joint4"], "{:?}", summary.left_range);
+    let (_, [lo, hi], v, _) = summary.left_range[0].clone();
+    assert_eq!([lo, hi], [-3.0718, -0.0698]);
+    assert!(v > hi);
+    assert!(
+        summary
+            .lines()
+            .iter()
+            .any(|l| l.starts_with("range      panda_joint4 left its range"))
+    );
+}

@@ -40,6 +40,27 @@ pub struct DriveStats {
     pub power: [f64; 2],
 }
 
+/// The joint coordinates outside their `range` somewhere in the run: the value furthest
+/// outside and when.
+fn left_range(mech: &Mechanism, traj: &Trajectory) -> Vec<(String, [f64; 2], f64, f64)> {
+    mech.coordinates
+        .iter()
+        .filter_map(|c| {
+            let [lo, hi] = c.range?;
+            let outside = |v: f64| (lo - v).max(v - hi);
+            let (v, t) = traj
+                .q
+                .iter()
+                .zip(&traj.energy)
+                .map(|(q, e)| (q[c.coordinate], e.t))
+                .max_by(|a, b| outside(a.0).total_cmp(&outside(b.0)))?;
+            // Beyond rounding: a slide resting at its bound reads −1e-17.
+            let tolerance = 1e-9 * (hi - lo).abs().max(1.0);
+            (outside(v) > tolerance).then(|| (c.joint.clone(), [lo, hi], v, t))
+        })
+        .collect()
+}
+
 /// The unit the servos' errors share, or `m or rad`.
 fn error_unit(servos: &[Box<dyn Servo>]) -> &'static str {
     match servos.first().map(|s| s.error_unit()) {
@@ -125,6 +146,9 @@ pub struct Summary {
     pub servo_error_unit: &'static str,
     /// Final value of every joint coordinate (angle \[rad\] or slide \[m\]).
     pub final_coordinates: Vec<(JointCoordinate, f64)>,
+    /// The joint coordinates that left their position limits: the joint, its range, and the
+    /// value furthest outside with its time.
+    pub left_range: Vec<(String, [f64; 2], f64, f64)>,
 }
 
 /// Euclidean servo error |y(q_n) − s(t_n)| of every servo at every state.
@@ -181,6 +205,7 @@ impl Summary {
                 .iter()
                 .map(|a| (a.clone(), q_last[a.coordinate]))
                 .collect(),
+            left_range: left_range(mech, traj),
         }
     }
 
@@ -235,6 +260,13 @@ impl Summary {
             "final      H = {:.9e} J, A_D = {:.9e} J, W = {:.9e} J (H_0 = {:.9e} J)",
             self.final_hamiltonian, self.dissipated, self.input_work, self.initial_hamiltonian
         ));
+        for (joint, [lo, hi], v, t) in &self.left_range {
+            out.push(format!(
+                "range      {joint} left its range [{}, {}]: {v:.6} at t = {t:.4} s (position limits are reported, not enforced)",
+                num(*lo),
+                num(*hi)
+            ));
+        }
         if !self.final_coordinates.is_empty() {
             let values: Vec<String> = self
                 .final_coordinates

@@ -94,6 +94,8 @@ pub struct JointCoordinate {
     pub kind: CoordinateKind,
     /// The friction laws acting on it (none without friction).
     pub friction: Vec<crate::model::forces::friction::FrictionLaw>,
+    /// Position limits [lo, hi], reported when a run leaves them (not enforced).
+    pub range: Option<[f64; 2]>,
 }
 
 /// A body of the mechanism by kind and index, or the ground (`None` where a body may be the

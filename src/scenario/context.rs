@@ -80,6 +80,7 @@ impl<'a> Context<'a> {
             coordinate,
             kind,
             friction: Vec::new(),
+            range: None,
         });
         coordinate
     }

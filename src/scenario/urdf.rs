@@ -407,6 +407,16 @@ fn joint_table(
             vec3(child_frame.transpose() * reference),
         );
     }
+    let limited = joint.joint_type != urdf_rs::JointType::Continuous;
+    if limited && joint.limit.lower < joint.limit.upper {
+        t.insert(
+            "range".into(),
+            Value::Array(vec![
+                Value::Float(joint.limit.lower),
+                Value::Float(joint.limit.upper),
+            ]),
+        );
+    }
     if let Some(d) = &joint.dynamics {
         let mut f = Table::new();
         match (d.damping > 0.0, d.friction > 0.0) {

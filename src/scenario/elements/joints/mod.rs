@@ -97,9 +97,19 @@ struct CoordinateSpec {
     /// The coordinate's own inertia (a rotor or a carriage moving with it): kg m² on an
     /// angle, kg on a slide; kinetic energy ½ I θ̇².
     inertia: Option<f64>,
+    /// The coordinate's position limits [lo, hi]: reported by the summary when a run leaves
+    /// them, not enforced (a URDF's `<limit lower upper>`).
+    range: Option<[f64; 2]>,
 }
 
-const COORDINATE_KEYS: [&str; 5] = ["augmented", "friction", "torque", "force", "inertia"];
+const COORDINATE_KEYS: [&str; 6] = [
+    "augmented",
+    "friction",
+    "torque",
+    "force",
+    "inertia",
+    "range",
+];
 
 /// Moves the `keys` of `table` into a table of their own.
 fn take_keys(table: &mut toml::Table, keys: &[&str]) -> toml::Table {
@@ -386,6 +396,12 @@ impl Joint {
             if let Some(i) = l.inertia {
                 cx.sys.mass[c] += cx.check.non_negative(&self.key("inertia"), i)?;
             }
+            if let Some([lo, hi]) = l.range {
+                if lo.is_nan() || hi.is_nan() || lo > hi {
+                    return Err(cx.err(self.key("range"), "expected [lo, hi] with lo ≤ hi"));
+                }
+                cx.mech.coordinates.last_mut().expect("just added").range = Some([lo, hi]);
+            }
             self.coordinate = Some(c);
             return Ok(());
         }
@@ -393,6 +409,7 @@ impl Joint {
             ("friction", l.friction.is_some()),
             (kind.load(), l.torque.or(l.force).is_some()),
             ("inertia", l.inertia.is_some()),
+            ("range", l.range.is_some()),
         ];
         cx.check.needs_coordinate(&|k| self.key(k), &present)
     }
