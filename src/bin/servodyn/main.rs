@@ -24,11 +24,14 @@ mod run;
 and discrete constraint Jacobians, so that the energy balance H_{n+1} - H_n + ΔD - ΔW = 0 holds \
 at every step to round-off. Joint angles (and prismatic slides) are augmented coordinates on \
 which joint friction (viscous, regularised Coulomb, Stribeck) and torques act.\n\n\
-Servo constraints prescribe the path of a point of the mechanism; servodyn then computes the \
-actuator torques that make it follow the path (inverse dynamics, also for underactuated \
-mechanisms), with or without joint friction.\n\n\
+Servo constraints prescribe a path for an output of the mechanism (a point, one of its \
+components, a joint angle, a body's orientation; the path analytic or from CSV samples); \
+servodyn then computes the actuator torques that make it follow the path (inverse dynamics, \
+also for underactuated and redundantly actuated mechanisms), with or without joint friction, \
+within torque limits and drives' torque-speed envelopes.\n\n\
 A scenario file (TOML, see trajectories/README.md) describes the mechanism, its initial state, \
-the servo path and the time step.",
+the servo path and the time step; its mechanism may come from a URDF robot description \
+(`model = { urdf = \"robot.urdf\" }`), and a URDF file alone is a scenario too.",
     after_help = "Examples:\n  \
 servodyn compare trajectories/three_bar.toml --damping 0,3000 --out out/three_bar\n  \
 servodyn run trajectories/three_bar.toml --out out/three_bar_d3000\n  \
@@ -88,7 +91,7 @@ enum Command {
     /// Simulate a scenario; with servo constraints, compute the actuator torques.
     #[command(long_about = run_about())]
     Run {
-        /// The scenario file (TOML).
+        /// The scenario file (TOML, or a URDF robot description).
         scenario: PathBuf,
         /// Output directory (created if needed).
         #[arg(long, value_name = "DIR")]
@@ -124,7 +127,7 @@ A key may start with an entry's name (joint3.friction.d for joints.joint3.fricti
 --damping and --sweep, the scenario's [compare] section is used. Settings run in parallel."
     )]
     Compare {
-        /// The scenario file (TOML).
+        /// The scenario file (TOML, or a URDF robot description).
         scenario: PathBuf,
         /// Viscous friction d on every joint coordinate, comma separated: N m s/rad on joint
         /// angles, N s/m on slides.
@@ -160,7 +163,7 @@ mid-points. Writes states.csv (with the servo targets and errors) and energy.csv
 reports the largest deviation of each servo point from its path."
     )]
     Replay {
-        /// The scenario file (TOML).
+        /// The scenario file (TOML, or a URDF robot description).
         scenario: PathBuf,
         /// The torque table (CSV).
         #[arg(long, value_name = "FILE.csv")]
@@ -183,7 +186,7 @@ carrying the servo point's link the stable range of servo points (up to the link
 percussion). Ends with a verdict: stable, marginal or unstable."
     )]
     Check {
-        /// The scenario file (TOML).
+        /// The scenario file (TOML, or a URDF robot description).
         scenario: PathBuf,
         /// Override a scenario key (see `run --help`). Repeatable.
         #[arg(long = "set", value_name = "KEY=VALUE")]
