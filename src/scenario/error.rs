@@ -112,11 +112,23 @@ impl Check<'_> {
         key: &dyn Fn(&str) -> String,
         present: &[(&str, bool)],
     ) -> Result<(), ScenarioError> {
+        self.refuse_given(
+            key,
+            present,
+            "needs the joint's augmented coordinate: remove `augmented = false`",
+        )
+    }
+
+    /// The first key of `present` that is given, refused with `message` (keys that the
+    /// chosen variant does not use).
+    pub fn refuse_given(
+        &self,
+        key: &dyn Fn(&str) -> String,
+        present: &[(&str, bool)],
+        message: &str,
+    ) -> Result<(), ScenarioError> {
         match present.iter().find(|(_, p)| *p) {
-            Some((k, _)) => Err(self.err(
-                key(k),
-                "needs the joint's augmented coordinate: remove `augmented = false`",
-            )),
+            Some((k, _)) => Err(self.err(key(k), message)),
             None => Ok(()),
         }
     }

@@ -257,6 +257,15 @@ fn stuck(
     )
 }
 
+/// One outer iteration's linear model ([`BemStepper::torque_model`]).
+struct TorqueModel {
+    bounds: Vec<[f64; 2]>,
+    sol: DenseMatrix,
+    qp: BoxQp,
+    solved: crate::math::boxqp::BoxQpSolution,
+    step: Vec<f64>,
+}
+
 /// A torque step to search along: the full step of all unknowns, the bounds, the servo
 /// weights, φ where it starts and the decrease the QP predicts for it.
 struct Along<'a> {
@@ -265,6 +274,23 @@ struct Along<'a> {
     weights: &'a [f64],
     phi: f64,
     predicted: f64,
+}
+
+impl<'a> Along<'a> {
+    fn new(
+        step: &'a [f64],
+        bounds: &'a [[f64; 2]],
+        weights: &'a [f64],
+        (phi, predicted): (f64, f64),
+    ) -> Self {
+        Along {
+            step,
+            bounds,
+            weights,
+            phi,
+            predicted,
+        }
+    }
 }
 
 /// The decrease of φ the QP predicts for the torque step δμ: −(qᵀδμ + ½ δμᵀ P δμ).
@@ -509,6 +535,45 @@ impl BemStepper<'_> {
         result
     }
 
+    /// One outer iteration's linear model at `x`: the bounds of σ at the current rate (σ
+    /// clamped into them and the dynamics solved again where the rate moved them), the solved
+    /// dynamics [a, S], and the torque QP with its solution and the full step of all unknowns.
+    fn torque_model(
+        &mut self,
+        (start, unknowns): (&StepStart, &TorqueUnknowns),
+        x: &mut [f64],
+        a: &mut DenseMatrix,
+        weights: &[f64],
+        (r, norm): (&mut Vec<f64>, &mut f64),
+        inner: &mut usize,
+    ) -> Result<TorqueModel, StepError> {
+        let sys = self.system;
+        let (ny, k) = (x.len() - sys.actuators.len(), sys.actuators.len());
+        let bounds = unknowns.bounds(sys, start, x);
+        if let Some(found) = self.clamp_to_bounds((start, unknowns), &bounds, x, a, inner) {
+            (*r, *norm) =
+                found.ok_or_else(|| StepError::at(start, *inner, *norm, NO_DYNAMICS.into()))?;
+        }
+        let fail = |reason: String| StepError::at(start, *inner, *norm, reason);
+        self.assemble_unknowns((start, unknowns), x, a);
+        let (f, rhs) = dynamics_system(a, r, ny, k);
+        let sol = self.solver.solve_columns(&f, &rhs).ok_or_else(|| {
+            fail("the dynamics matrix is singular with the torques at their limits (a singular configuration of the mechanism off its path): the step cannot go on within the limits".into())
+        })?;
+        let qp = torque_qp(a, r, &sol, weights, &bounds, &x[ny..]);
+        let solved = qp
+            .solve()
+            .map_err(|e| fail(format!("torque-limit QP failed ({e})")))?;
+        let step = full_step(&sol, &solved.x, &solved.active, &bounds, &x[ny..]);
+        Ok(TorqueModel {
+            bounds,
+            sol,
+            qp,
+            solved,
+            step,
+        })
+    }
+
     /// The outer (torque) iterations of the limited step from `x`, its torques within bounds.
     fn limited_iterations(
         &mut self,
@@ -518,11 +583,7 @@ impl BemStepper<'_> {
         a: &mut DenseMatrix,
     ) -> Result<StepSolution, StepError> {
         let sys = self.system;
-        let (n, ny, k) = (
-            sys.dim(),
-            sys.dim() + sys.constraint_count(),
-            sys.actuators.len(),
-        );
+        let (n, ny) = (sys.dim(), sys.dim() + sys.constraint_count());
         let weights: Vec<f64> = sys
             .servos
             .iter()
@@ -544,25 +605,21 @@ impl BemStepper<'_> {
             if unknowns.reside(sys, start, x) {
                 secant.history = None;
             }
-            let bounds = &unknowns.bounds(sys, start, x);
-            if let Some(found) = self.clamp_to_bounds((start, unknowns), bounds, x, a, &mut inner) {
-                (r, norm) = found.ok_or_else(|| fail(inner, norm, NO_DYNAMICS.into()))?;
-            }
-            let at = (start, &*unknowns);
-            self.assemble_unknowns(at, x, a);
-            let (f, rhs) = dynamics_system(a, &r, ny, k);
-            let Some(sol) = self.solver.solve_columns(&f, &rhs) else {
-                return Err(fail(
-                    inner,
-                    norm,
-                    "the dynamics matrix is singular with the torques at their limits (a singular configuration of the mechanism off its path): the step cannot go on within the limits".into(),
-                ));
-            };
-            let qp = torque_qp(a, &r, &sol, &weights, bounds, &x[ny..]);
-            let solved = qp
-                .solve()
-                .map_err(|e| fail(inner, norm, format!("torque-limit QP failed ({e})")))?;
-            let step = full_step(&sol, &solved.x, &solved.active, bounds, &x[ny..]);
+            let TorqueModel {
+                bounds,
+                sol,
+                qp,
+                solved,
+                step,
+            } = self.torque_model(
+                (start, unknowns),
+                x,
+                a,
+                &weights,
+                (&mut r, &mut norm),
+                &mut inner,
+            )?;
+            let (bounds, at) = (&bounds, (start, &*unknowns));
             let predicted = predicted_decrease(&qp, &step[ny..]);
             let phi = merit(&r[ny..], &weights);
             let mu_scale = unknowns.physical(sys, start, x)[ny..]
@@ -598,13 +655,7 @@ impl BemStepper<'_> {
             } else {
                 (phi + 10.0 * noise, 0.0)
             };
-            let along = Along {
-                step: &step,
-                bounds,
-                weights: &weights,
-                phi,
-                predicted,
-            };
+            let along = Along::new(&step, bounds, &weights, (phi, predicted));
             let accepted = self.torque_step(
                 at,
                 x,

@@ -13,17 +13,17 @@ use super::path::build_path;
 /// The controlled body of an orientation servo.
 fn body(sv: &ServoSpec, cx: &Context) -> Result<BodyRef, ScenarioError> {
     let key = |k: &str| format!("servos[{}].{k}", sv.name);
-    for (k, present) in [
-        ("point", sv.point.is_some()),
-        ("particle", sv.particle.is_some()),
-        ("joint", sv.joint.is_some()),
-        ("direction", sv.direction.is_some()),
-        ("components", sv.components.is_some()),
-    ] {
-        if present {
-            return Err(cx.err(key(k), "not used with an `angle` or `orientation` output"));
-        }
-    }
+    cx.check.refuse_given(
+        &key,
+        &[
+            ("point", sv.point.is_some()),
+            ("particle", sv.particle.is_some()),
+            ("joint", sv.joint.is_some()),
+            ("direction", sv.direction.is_some()),
+            ("components", sv.components.is_some()),
+        ],
+        "not used with an `angle` or `orientation` output",
+    )?;
     let name = sv.body.as_ref().ok_or_else(|| {
         cx.err(
             key("body"),

@@ -58,15 +58,15 @@ pub(crate) fn build_path(
     }
     let result = match (&p.waypoints, &p.to) {
         (Some(w), None) => {
-            for (k, present) in [
-                ("from", p.from.is_some()),
-                ("t1", p.t1.is_some()),
-                ("t2", p.t2.is_some()),
-            ] {
-                if present {
-                    return Err(check.err(key(k), "not used with `waypoints`"));
-                }
-            }
+            check.refuse_given(
+                &key,
+                &[
+                    ("from", p.from.is_some()),
+                    ("t1", p.t1.is_some()),
+                    ("t2", p.t2.is_some()),
+                ],
+                "not used with `waypoints`",
+            )?;
             ServoPath::new(
                 w.iter()
                     .map(|w| Waypoint {
@@ -190,17 +190,17 @@ fn samples_path(
     span: [f64; 2],
 ) -> Result<ServoPath, ScenarioError> {
     let key = |k: &str| format!("servos[{servo}].path.{k}");
-    for (k, present) in [
-        ("from", p.from.is_some()),
-        ("to", p.to.is_some()),
-        ("t1", p.t1.is_some()),
-        ("t2", p.t2.is_some()),
-        ("waypoints", p.waypoints.is_some()),
-    ] {
-        if present {
-            return Err(check.err(key(k), "not used with `csv`"));
-        }
-    }
+    check.refuse_given(
+        &key,
+        &[
+            ("from", p.from.is_some()),
+            ("to", p.to.is_some()),
+            ("t1", p.t1.is_some()),
+            ("t2", p.t2.is_some()),
+            ("waypoints", p.waypoints.is_some()),
+        ],
+        "not used with `csv`",
+    )?;
     let columns = p.columns.as_ref().ok_or_else(|| {
         check.err(
             key("columns"),
