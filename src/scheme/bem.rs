@@ -419,15 +419,7 @@ impl<'s> BemStepper<'s> {
             return self.redundant_step(start, q_guess, lambda_guess, mu_guess);
         }
         let limited = self.system.actuators.iter().any(|a| a.is_limited());
-        let mut free = self.newton_step(start, q_guess, lambda_guess, mu_guess);
-        if free.is_err() && self.settings.reuse_across_steps {
-            // A chord matrix kept from earlier steps can stall the iteration short of the
-            // tolerance (seen on a URDF arm in free fall): the step is tried again with a
-            // fresh factorisation of its own.
-            self.settings.reuse_across_steps = false;
-            free = self.newton_step(start, q_guess, lambda_guess, mu_guess);
-            self.settings.reuse_across_steps = true;
-        }
+        let free = self.newton_step(start, q_guess, lambda_guess, mu_guess);
         if !limited {
             return free;
         }
@@ -557,8 +549,9 @@ impl<'s> BemStepper<'s> {
         let mut factorisations = 0usize;
         let mut last_fresh = false;
         self.anderson.reset();
-        // Whether the last iterate came from an accelerated step.
-        let mut accelerated = false;
+        // Whether the last iteration tried an accelerated step (the line search replaces one
+        // that does not reduce the residual by the chord step).
+        let mut acceleration_tried = false;
         // Multipliers weighted into coordinate units like the momentum rows.
         let multiplier_weight = self.mean_residual_scale * start.dt * start.dt;
         for iteration in 0..=self.settings.max_iterations {
@@ -597,7 +590,8 @@ impl<'s> BemStepper<'s> {
             // matrix are at hand: it usually mends the few stale directions for the price of
             // an iteration.
             let refactor = !factored
-                || (norm > chord_contraction * previous && (accelerated || !self.anderson.ready()));
+                || (norm > chord_contraction * previous
+                    && (acceleration_tried || !self.anderson.ready()));
             last_fresh = refactor;
             let dx = self.newton_direction(
                 start,
@@ -612,7 +606,8 @@ impl<'s> BemStepper<'s> {
             if last_fresh {
                 self.anderson.reset();
             }
-            accelerated = self.anderson.push(&x, &mut dx, n, multiplier_weight);
+            let mut accelerated = self.anderson.push(&x, &mut dx, n, multiplier_weight);
+            acceleration_tried = accelerated;
             // Full Newton step, halved while it does not reduce the residual (steep friction
             // laws make plain Newton overshoot); near round-off the full step is taken.
             let nt = self.newton_line_search(
