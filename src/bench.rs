@@ -3,7 +3,7 @@
 //! The scalable problem is a planar pendulum chain of N uniform bars (1 m, 1 kg, 0.05 m wide)
 //! joined at their ends, the first hinged to the ground at the origin, under gravity, without
 //! friction; it starts at rest, straight, at 45° from the downward vertical, and runs 1000
-//! steps of Δt = 1e-3 s. Each size runs in a fresh process so that its peak memory (VmHWM)
+//! steps of Δt = 1e-3 s (or as many as asked). Each size runs in a fresh process so that its peak memory (VmHWM)
 //! is its own.
 
 use std::path::Path;
@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use crate::math::linalg::SolverKind;
 use crate::scenario;
-use crate::scheme::simulate::simulate;
+use crate::scheme::simulate::{Sink, Trajectory, simulate_streamed};
 use crate::study::Failure;
 
 /// The scenario text of an N-link chain.
@@ -82,14 +82,22 @@ pub fn time_scenario(
     let mut best = f64::INFINITY;
     let (mut iterations, mut factorisations) = (0.0, 0.0);
     for _ in 0..repeat.max(1) {
+        let mut counts = Counts::default();
         let start = Instant::now();
-        let traj = simulate(&m.system, m.q0.clone(), m.v0.clone(), scn.grid, scn.newton)
-            .map_err(|e| Failure::Run(format!("{case}: {}", e.error)))?;
+        simulate_streamed(
+            &m.system,
+            (m.q0.clone(), m.v0.clone()),
+            scn.grid,
+            scn.newton,
+            &mut |_| {},
+            &|| false,
+            Some(&mut counts),
+        )
+        .map_err(|e| Failure::Run(format!("{case}: {}", e.error)))?;
         let elapsed = start.elapsed().as_secs_f64();
         best = best.min(elapsed);
-        iterations = traj.iterations[1..].iter().sum::<usize>() as f64 / scn.grid.steps as f64;
-        factorisations =
-            traj.factorisations[1..].iter().sum::<usize>() as f64 / scn.grid.steps as f64;
+        iterations = counts.iterations as f64 / scn.grid.steps as f64;
+        factorisations = counts.factorisations as f64 / scn.grid.steps as f64;
     }
     Ok(BenchRow {
         case: case.to_string(),
@@ -102,12 +110,25 @@ pub fn time_scenario(
     })
 }
 
+/// The Newton iterations and factorisations of a run streamed past (nothing else is kept, so
+/// the peak memory is the stepper's).
+#[derive(Debug, Default)]
+struct Counts {
+    iterations: usize,
+    factorisations: usize,
+}
+
+impl Sink for Counts {
+    fn take(&mut self, part: &Trajectory, new: usize) -> bool {
+        self.iterations += part.iterations[new..].iter().sum::<usize>();
+        self.factorisations += part.factorisations[new..].iter().sum::<usize>();
+        true
+    }
+}
+
 /// Peak resident memory of this process \[MiB\], from /proc (Linux); `None` elsewhere.
 pub fn peak_memory_mib() -> Option<f64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb / 1024.0)
+    crate::study::peak_memory().map(|b| b as f64 / (1u64 << 20) as f64)
 }
 
 /// One case as printed by a child process: the row's fields separated by tabs.
@@ -128,17 +149,23 @@ pub fn format_row(row: &BenchRow, memory: Option<f64>) -> String {
 /// The chain case of `links` links, or the servo problem of a scenario file.
 pub fn one_case(
     links: Option<usize>,
+    steps: usize,
     servo: Option<&Path>,
     kind: SolverKind,
 ) -> Result<String, Failure> {
     let row = match (links, servo) {
         (Some(n), _) => time_scenario(
             &format!("chain N = {n}"),
-            &chain_scenario(n, 1000, 1e-3),
+            &chain_scenario(n, steps, 1e-3),
             "chain",
             kind,
-            // The best of several runs: these shared machines vary by ±30% from run to run.
-            if n <= 30 { 5 } else { 3 },
+            // The best of several runs: these shared machines vary by ±30% from run to run;
+            // long horizons (for the memory against steps) once.
+            match (n, steps) {
+                (_, 1001..) => 1,
+                (..=30, _) => 5,
+                _ => 3,
+            },
         )?,
         (None, Some(path)) => {
             let text = crate::scenario::read_input(path)

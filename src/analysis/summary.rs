@@ -3,7 +3,7 @@
 use crate::math::num;
 use crate::model::mechanism::{CoordinateKind, JointCoordinate, Mechanism};
 use crate::model::servo::Servo;
-use crate::scheme::simulate::Trajectory;
+use crate::scheme::simulate::{EnergyRecord, Trajectory};
 
 /// Peak and RMS of one actuator's torque over the run.
 #[derive(Debug, Clone, PartialEq)]
@@ -40,70 +40,12 @@ pub struct DriveStats {
     pub power: [f64; 2],
 }
 
-/// The joint coordinates outside their `range` somewhere in the run: the value furthest
-/// outside and when.
-fn left_range(mech: &Mechanism, traj: &Trajectory) -> Vec<(String, [f64; 2], f64, f64)> {
-    mech.coordinates
-        .iter()
-        .filter_map(|c| {
-            let [lo, hi] = c.range?;
-            let outside = |v: f64| (lo - v).max(v - hi);
-            let (v, t) = traj
-                .q
-                .iter()
-                .zip(&traj.energy)
-                .map(|(q, e)| (q[c.coordinate], e.t))
-                .max_by(|a, b| outside(a.0).total_cmp(&outside(b.0)))?;
-            // Beyond rounding: a slide resting at its bound reads −1e-17.
-            let tolerance = 1e-9 * (hi - lo).abs().max(1.0);
-            (outside(v) > tolerance).then(|| (c.joint.clone(), [lo, hi], v, t))
-        })
-        .collect()
-}
-
 /// The unit the servos' errors share, or `m or rad`.
 fn error_unit(servos: &[Box<dyn Servo>]) -> &'static str {
     match servos.first().map(|s| s.error_unit()) {
         Some(u) if servos.iter().all(|s| s.error_unit() == u) => u,
         Some(_) => "m or rad",
         None => "m",
-    }
-}
-
-/// max |x| and sqrt(mean x²).
-fn peak_rms(values: impl Iterator<Item = f64> + Clone) -> [f64; 2] {
-    let count = values.clone().count().max(1) as f64;
-    [
-        values.clone().fold(0.0, |m: f64, x| m.max(x.abs())),
-        (values.map(|x| x * x).sum::<f64>() / count).sqrt(),
-    ]
-}
-
-/// The figures of actuator `j` over the run.
-fn actuator_stats(mech: &Mechanism, traj: &Trajectory, j: usize, dt: f64) -> ActuatorStats {
-    let a = &mech.system.actuators[j];
-    let [peak, rms] = peak_rms(traj.torques.iter().map(|mu| mu[j]));
-    let rates: Vec<f64> = traj
-        .q
-        .windows(2)
-        .zip(traj.energy.windows(2))
-        .map(|(q, e)| (q[1][a.coordinate] - q[0][a.coordinate]) / (e[1].t - e[0].t))
-        .collect();
-    let drive = a.is_drive().then(|| DriveStats {
-        gear: a.gear,
-        torque: [peak / a.gear, rms / a.gear],
-        speed: peak_rms(rates.iter().map(|w| a.gear * w)),
-        power: peak_rms(traj.torques.iter().zip(&rates).map(|(mu, w)| mu[j] * w)),
-    });
-    ActuatorStats {
-        name: a.name.clone(),
-        peak,
-        rms,
-        limit: a.limit,
-        saturated_time: traj.saturated.iter().filter(|s| s[j]).count() as f64 * dt,
-        unit: mech.load_unit(a.coordinate),
-        drive,
-        envelope: a.envelope.is_some(),
     }
 }
 
@@ -164,49 +106,9 @@ impl Summary {
     /// The summary of `traj`; servo errors are measured for `servos` (the mechanism's own, or
     /// those of a replayed scenario).
     pub fn of(mech: &Mechanism, servos: &[Box<dyn Servo>], traj: &Trajectory, dt: f64) -> Self {
-        let steps = traj.len() - 1;
-        let iters = &traj.iterations[1..];
-        let first = &traj.energy[0];
-        let last = traj.energy.last().expect("a run has a first state");
-        let actuators = (0..mech.system.actuators.len())
-            .map(|j| actuator_stats(mech, traj, j, dt))
-            .collect();
-        let max_servo_error = (!servos.is_empty()).then(|| {
-            servo_errors(servos, traj)
-                .iter()
-                .flatten()
-                .fold(0.0, |m: f64, x| m.max(*x))
-        });
-        let q_last = traj.q.last().expect("a run has a first state");
-        Self {
-            steps,
-            start_time: first.t,
-            end_time: last.t,
-            dt,
-            iterations_mean: iters.iter().sum::<usize>() as f64 / steps.max(1) as f64,
-            iterations_max: iters.iter().copied().max().unwrap_or(0),
-            max_residual: traj.max_abs_residual(),
-            energy_scale: traj.energy_scale(),
-            max_abs_hamiltonian: traj
-                .energy
-                .iter()
-                .map(|e| e.hamiltonian().abs())
-                .fold(0.0, f64::max),
-            max_constraint: traj.max_constraint_violation(),
-            initial_hamiltonian: first.hamiltonian(),
-            final_hamiltonian: last.hamiltonian(),
-            dissipated: last.dissipated,
-            input_work: last.input_work,
-            actuators,
-            max_servo_error,
-            servo_error_unit: error_unit(servos),
-            final_coordinates: mech
-                .coordinates
-                .iter()
-                .map(|a| (a.clone(), q_last[a.coordinate]))
-                .collect(),
-            left_range: left_range(mech, traj),
-        }
+        let mut fold = SummaryFold::new(mech, servos);
+        fold.add(traj, 0);
+        fold.finish(dt)
     }
 
     /// The lines printed after a run.
@@ -307,4 +209,201 @@ fn drive_lines(name: &str, u: &str, d: &DriveStats) -> [String; 2] {
             d.speed[0], d.speed[1], d.power[0], d.power[1]
         ),
     ]
+}
+
+/// Peak and sum of squares of a series, added to one value at a time.
+#[derive(Debug, Clone, Copy, Default)]
+struct PeakRms {
+    peak: f64,
+    squares: f64,
+}
+
+impl PeakRms {
+    fn add(&mut self, x: f64) {
+        self.peak = self.peak.max(x.abs());
+        self.squares += x * x;
+    }
+
+    /// max |x| and sqrt(mean x²) over `count` values.
+    fn finish(&self, count: usize) -> [f64; 2] {
+        [self.peak, (self.squares / count.max(1) as f64).sqrt()]
+    }
+}
+
+/// One actuator's series: torque, motor speed and power, steps at a bound.
+#[derive(Debug, Clone, Copy, Default)]
+struct ActuatorFold {
+    torque: PeakRms,
+    speed: PeakRms,
+    power: PeakRms,
+    saturated: usize,
+}
+
+/// The summary of a run built from its states in order, part by part: a whole trajectory, or
+/// the parts of a streamed run ([`crate::scheme::simulate::Sink`]). Either way the figures
+/// are the same, bit for bit.
+pub struct SummaryFold<'a> {
+    mech: &'a Mechanism,
+    servos: &'a [Box<dyn Servo>],
+    first: Option<EnergyRecord>,
+    last: EnergyRecord,
+    steps: usize,
+    iterations: [usize; 2],
+    max_residual: f64,
+    energy_scale: f64,
+    max_abs_hamiltonian: f64,
+    max_constraint: f64,
+    max_servo_error: f64,
+    actuators: Vec<ActuatorFold>,
+    /// For each joint coordinate with a range: the value furthest outside and its time.
+    furthest: Vec<Option<(f64, f64)>>,
+    q_last: Vec<f64>,
+}
+
+impl<'a> SummaryFold<'a> {
+    /// A summary of no state yet.
+    pub fn new(mech: &'a Mechanism, servos: &'a [Box<dyn Servo>]) -> Self {
+        Self {
+            mech,
+            servos,
+            first: None,
+            last: EnergyRecord::default(),
+            steps: 0,
+            iterations: [0, 0],
+            max_residual: 0.0,
+            energy_scale: 0.0,
+            max_abs_hamiltonian: 0.0,
+            max_constraint: 0.0,
+            max_servo_error: 0.0,
+            actuators: vec![ActuatorFold::default(); mech.system.actuators.len()],
+            furthest: vec![None; mech.coordinates.len()],
+            q_last: Vec::new(),
+        }
+    }
+
+    /// Adds the states of `part` from entry `new` on, with the steps ending at them.
+    pub fn add(&mut self, part: &Trajectory, new: usize) {
+        for i in new..part.len() {
+            self.add_state(part, i);
+            if i > 0 {
+                self.add_step(part, i);
+            }
+        }
+    }
+
+    fn add_state(&mut self, part: &Trajectory, i: usize) {
+        let (q, e) = (&part.q[i], &part.energy[i]);
+        self.first.get_or_insert(*e);
+        self.last = *e;
+        self.max_residual = self.max_residual.max(e.residual.abs());
+        self.energy_scale = self.energy_scale.max(e.kinetic + e.potential.abs());
+        self.max_abs_hamiltonian = self.max_abs_hamiltonian.max(e.hamiltonian().abs());
+        self.max_constraint = self.max_constraint.max(part.constraint_violation[i]);
+        for s in self.servos {
+            self.max_servo_error = self.max_servo_error.max(s.error(q, e.t));
+        }
+        for (c, furthest) in self.mech.coordinates.iter().zip(&mut self.furthest) {
+            let Some([lo, hi]) = c.range else { continue };
+            let outside = |v: f64| (lo - v).max(v - hi);
+            let v = q[c.coordinate];
+            // The last of equal values, as `Iterator::max_by`.
+            if furthest.is_none_or(|(f, _)| outside(v).total_cmp(&outside(f)).is_ge()) {
+                *furthest = Some((v, e.t));
+            }
+        }
+        self.q_last.clone_from(q);
+    }
+
+    /// The step from entry i − 1 to entry i.
+    fn add_step(&mut self, part: &Trajectory, i: usize) {
+        let it = part.iterations[i];
+        self.steps += 1;
+        self.iterations = [self.iterations[0] + it, self.iterations[1].max(it)];
+        let (mu, sat) = (&part.torques[i - 1], &part.saturated[i - 1]);
+        let dt = part.energy[i].t - part.energy[i - 1].t;
+        for (j, (a, f)) in self
+            .mech
+            .system
+            .actuators
+            .iter()
+            .zip(&mut self.actuators)
+            .enumerate()
+        {
+            let c = a.coordinate;
+            let rate = (part.q[i][c] - part.q[i - 1][c]) / dt;
+            f.torque.add(mu[j]);
+            f.speed.add(a.gear * rate);
+            f.power.add(mu[j] * rate);
+            f.saturated += usize::from(sat[j]);
+        }
+    }
+
+    /// The summary of the states added.
+    pub fn finish(self, dt: f64) -> Summary {
+        let first = self.first.unwrap_or_default();
+        let steps = self.steps;
+        let actuators = self
+            .mech
+            .system
+            .actuators
+            .iter()
+            .zip(&self.actuators)
+            .map(|(a, f)| {
+                let [peak, rms] = f.torque.finish(steps);
+                ActuatorStats {
+                    name: a.name.clone(),
+                    peak,
+                    rms,
+                    limit: a.limit,
+                    saturated_time: f.saturated as f64 * dt,
+                    unit: self.mech.load_unit(a.coordinate),
+                    drive: a.is_drive().then(|| DriveStats {
+                        gear: a.gear,
+                        torque: [peak / a.gear, rms / a.gear],
+                        speed: f.speed.finish(steps),
+                        power: f.power.finish(steps),
+                    }),
+                    envelope: a.envelope.is_some(),
+                }
+            })
+            .collect();
+        let left_range = self
+            .mech
+            .coordinates
+            .iter()
+            .zip(&self.furthest)
+            .filter_map(|(c, f)| {
+                let ([lo, hi], (v, t)) = (c.range?, (*f)?);
+                // Beyond rounding: a slide resting at its bound reads −1e-17.
+                let tolerance = 1e-9 * (hi - lo).abs().max(1.0);
+                ((lo - v).max(v - hi) > tolerance).then(|| (c.joint.clone(), [lo, hi], v, t))
+            })
+            .collect();
+        Summary {
+            steps,
+            start_time: first.t,
+            end_time: self.last.t,
+            dt,
+            iterations_mean: self.iterations[0] as f64 / steps.max(1) as f64,
+            iterations_max: self.iterations[1],
+            max_residual: self.max_residual,
+            energy_scale: self.energy_scale,
+            max_abs_hamiltonian: self.max_abs_hamiltonian,
+            max_constraint: self.max_constraint,
+            initial_hamiltonian: first.hamiltonian(),
+            final_hamiltonian: self.last.hamiltonian(),
+            dissipated: self.last.dissipated,
+            input_work: self.last.input_work,
+            actuators,
+            max_servo_error: (!self.servos.is_empty()).then_some(self.max_servo_error),
+            servo_error_unit: error_unit(self.servos),
+            final_coordinates: self
+                .mech
+                .coordinates
+                .iter()
+                .map(|a| (a.clone(), self.q_last[a.coordinate]))
+                .collect(),
+            left_range,
+        }
+    }
 }

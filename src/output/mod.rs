@@ -3,4 +3,5 @@
 pub mod figures;
 pub mod plot;
 pub mod staged;
+pub mod stream;
 pub mod tables;

@@ -36,10 +36,15 @@ impl Table {
         let mut w = csv::Writer::from_writer(Vec::new());
         w.write_record(&self.header)?;
         for row in &self.rows {
-            w.write_record(row.iter().map(|x| format!("{x:e}")))?;
+            write_row(&mut w, row)?;
         }
         w.into_inner().map_err(|e| e.into_error().into())
     }
+}
+
+/// Writes one row of numbers, each in Rust's shortest round-trip form.
+pub fn write_row<W: Write>(w: &mut csv::Writer<W>, row: &[f64]) -> Result<(), csv::Error> {
+    w.write_record(row.iter().map(|x| format!("{x:e}")))
 }
 
 /// CSV text of a header and rows of text fields, quoted where a field needs it (commas,

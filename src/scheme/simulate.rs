@@ -57,9 +57,12 @@ impl EnergyRecord {
     }
 }
 
-/// The states and the energy balance of a run.
+/// The states and the energy balance of a run, or of its latest part for a streamed run
+/// ([`simulate_streamed`]): entry i belongs to state `first + i`.
 #[derive(Debug, Clone, Default)]
 pub struct Trajectory {
+    /// The run's index of the first state held (0 unless earlier states were streamed out).
+    pub first: usize,
     /// q_n for every state.
     pub q: Vec<Vec<f64>>,
     /// v_n for every state.
@@ -82,9 +85,40 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
-    /// Number of states (steps + 1).
+    /// Number of states held (steps + 1 for a whole run).
     pub fn len(&self) -> usize {
         self.q.len()
+    }
+
+    /// The states from entry `from` on, with the steps between them (a copy).
+    pub fn part_from(&self, from: usize) -> Trajectory {
+        let steps = from.min(self.torques.len());
+        Trajectory {
+            first: self.first + from,
+            q: self.q[from..].to_vec(),
+            v: self.v[from..].to_vec(),
+            lambda: self.lambda[from..].to_vec(),
+            energy: self.energy[from..].to_vec(),
+            torques: self.torques[steps..].to_vec(),
+            saturated: self.saturated[steps..].to_vec(),
+            iterations: self.iterations[from..].to_vec(),
+            factorisations: self.factorisations[from..].to_vec(),
+            constraint_violation: self.constraint_violation[from..].to_vec(),
+        }
+    }
+
+    /// Forgets the first `count` states and the steps from them.
+    fn drop_front(&mut self, count: usize) {
+        self.q.drain(..count);
+        self.v.drain(..count);
+        self.lambda.drain(..count);
+        self.energy.drain(..count);
+        self.torques.drain(..count);
+        self.saturated.drain(..count);
+        self.iterations.drain(..count);
+        self.factorisations.drain(..count);
+        self.constraint_violation.drain(..count);
+        self.first += count;
     }
 
     /// Whether there is no state.
@@ -186,17 +220,117 @@ pub fn simulate_observed(
 /// `interrupted`.
 pub fn simulate_until(
     system: &System,
-    (q0, v0): (Vec<f64>, Vec<f64>),
+    start: (Vec<f64>, Vec<f64>),
     grid: TimeGrid,
     settings: NewtonSettings,
     after_step: &mut dyn FnMut(usize),
     stop: &dyn Fn() -> bool,
 ) -> Result<Trajectory, RunError> {
+    simulate_streamed(system, start, grid, settings, after_step, stop, None)
+}
+
+/// Receives a streamed run in parts, as its states are computed.
+pub trait Sink {
+    /// `part` holds the latest states of the run (entry i is state `part.first + i`); the
+    /// entries from `new` on are new, the steps ending at them `part.torques[new - 1..]`
+    /// (`new` is 0 only for the part that starts the run). Returns false to stop the run
+    /// (it could not keep what it was given).
+    fn take(&mut self, part: &Trajectory, new: usize) -> bool;
+}
+
+/// States a streamed run holds at most before it hands them to its sink.
+const PART_STATES: usize = 256;
+
+/// States kept after a part is handed on: the extrapolation's history.
+const KEPT_STATES: usize = 4;
+
+/// The reason of a run stopped by its [`Sink`].
+pub const SINK_STOPPED: &str = "its results could not be written";
+
+/// [`simulate_until`] in constant memory when a `sink` is given: every [`PART_STATES`] states
+/// go to the sink and only the last [`KEPT_STATES`] are kept; the states are the same, bit
+/// for bit. The result (and a failure's partial run) then holds the latest states only, all
+/// of them handed on.
+pub fn simulate_streamed(
+    system: &System,
+    (q0, v0): (Vec<f64>, Vec<f64>),
+    grid: TimeGrid,
+    settings: NewtonSettings,
+    after_step: &mut dyn FnMut(usize),
+    stop: &dyn Fn() -> bool,
+    mut sink: Option<&mut dyn Sink>,
+) -> Result<Trajectory, RunError> {
     let mut stepper = BemStepper::new(system, settings);
+    let mut traj = initial_state(system, q0, v0, grid.start);
+    // Entries of `traj` already handed to the sink.
+    let mut handed = 0;
+    let mut hand_on = |traj: &mut Trajectory, handed: &mut usize, keep: usize| -> bool {
+        let Some(sink) = sink.as_deref_mut() else {
+            return true;
+        };
+        if *handed < traj.len() && !sink.take(traj, *handed) {
+            return false;
+        }
+        let drop = traj.len().saturating_sub(keep);
+        traj.drop_front(drop);
+        *handed = traj.len();
+        true
+    };
+    for n in 0..grid.steps {
+        let stopped = |traj: Trajectory, step: usize, reason: &str| RunError {
+            error: StepError {
+                step,
+                time: grid.time(n + 1),
+                iterations: 0,
+                residual: f64::NAN,
+                reason: reason.into(),
+            },
+            partial: Box::new(traj),
+        };
+        if let Err(error) = advance(system, &mut stepper, &mut traj, grid, n) {
+            hand_on(&mut traj, &mut handed, usize::MAX);
+            return Err(RunError {
+                error,
+                partial: Box::new(traj),
+            });
+        }
+        after_step(n + 1);
+        if traj.len() >= PART_STATES + KEPT_STATES && !hand_on(&mut traj, &mut handed, KEPT_STATES)
+        {
+            return Err(stopped(traj, n + 2, SINK_STOPPED));
+        }
+        if stop() && n + 1 < grid.steps {
+            if !hand_on(&mut traj, &mut handed, usize::MAX) {
+                return Err(stopped(traj, n + 2, SINK_STOPPED));
+            }
+            return Err(stopped(traj, n + 2, INTERRUPTED));
+        }
+    }
+    if !hand_on(&mut traj, &mut handed, usize::MAX) {
+        return Err(stopped_at_end(traj, grid));
+    }
+    Ok(traj)
+}
+
+/// The failure of a run whose sink refused its last part.
+fn stopped_at_end(traj: Trajectory, grid: TimeGrid) -> RunError {
+    RunError {
+        error: StepError {
+            step: grid.steps,
+            time: grid.time(grid.steps),
+            iterations: 0,
+            residual: f64::NAN,
+            reason: SINK_STOPPED.into(),
+        },
+        partial: Box::new(traj),
+    }
+}
+
+/// A trajectory holding the initial state.
+fn initial_state(system: &System, q0: Vec<f64>, v0: Vec<f64>, t0: f64) -> Trajectory {
     let mut traj = Trajectory::default();
-    let m = system.constraint_count();
     traj.energy.push(EnergyRecord {
-        t: grid.start,
+        t: t0,
         kinetic: system.kinetic_energy(&v0),
         potential: system.potential_energy(&q0),
         ..EnergyRecord::default()
@@ -205,84 +339,72 @@ pub fn simulate_until(
         .push(max_abs(&system.constraint_values(&q0)));
     traj.q.push(q0);
     traj.v.push(v0);
-    traj.lambda.push(vec![0.0; m]);
+    traj.lambda.push(vec![0.0; system.constraint_count()]);
     traj.iterations.push(0);
     traj.factorisations.push(0);
+    traj
+}
 
-    for n in 0..grid.steps {
-        let (q0, v0) = (&traj.q[n], &traj.v[n]);
-        let start = StepStart {
-            step: n + 1,
-            t: grid.time(n),
-            dt: grid.dt,
-            q: q0,
-            v: v0,
-        };
-        // Extrapolate q_{n+1} cubically from the last four states (quadratically from three,
-        // linearly from two, by Δt v_0 at the start), and λ̄ quadratically from the last
-        // three steps: a better guess saves Newton iterations (the chain N = 3 converges in
-        // one iteration instead of two, the three-bar servo in 1.9 instead of 2.8).
-        let guess: Vec<f64> = if n == 0 {
-            (0..q0.len()).map(|i| q0[i] + grid.dt * v0[i]).collect()
-        } else {
-            extrapolate(&traj.q[n.saturating_sub(3)..=n])
-        };
-        let mu_guess = traj
-            .torques
-            .last()
-            .cloned()
-            .unwrap_or_else(|| vec![0.0; system.actuators.len()]);
-        // λ̄ of the first step is unknown (traj.lambda[0] repeats the first step's).
-        let lambda_guess = if n >= 3 {
-            extrapolate(&traj.lambda[n - 2..=n])
-        } else {
-            traj.lambda[n].clone()
-        };
-        let solution = match stepper.step(&start, &guess, &lambda_guess, &mu_guess) {
-            Ok(s) => s,
-            Err(error) => {
-                return Err(RunError {
-                    error,
-                    partial: Box::new(traj),
-                });
-            }
-        };
-        let record = energy_step(
-            system,
-            &start,
-            &solution.q,
-            &solution.v,
-            &solution.mu,
-            &traj.energy[n],
-        );
-        traj.torques.push(solution.mu);
-        traj.saturated.push(solution.saturated);
-        traj.energy.push(record);
-        traj.constraint_violation
-            .push(solution.constraint_violation);
-        traj.iterations.push(solution.iterations);
-        traj.factorisations.push(solution.factorisations);
-        if n == 0 {
-            traj.lambda[0] = solution.lambda.clone();
-        }
-        traj.q.push(solution.q);
-        traj.v.push(solution.v);
-        traj.lambda.push(solution.lambda);
-        after_step(n + 1);
-        if stop() && n + 1 < grid.steps {
-            return Err(RunError {
-                error: StepError {
-                    step: n + 2,
-                    time: grid.time(n + 1),
-                    iterations: 0,
-                    residual: f64::NAN,
-                    reason: INTERRUPTED.into(),
-                },
-                partial: Box::new(traj),
-            });
-        }
+/// Step n of the run (from state n, the last of `traj`, to state n + 1, appended).
+fn advance(
+    system: &System,
+    stepper: &mut BemStepper,
+    traj: &mut Trajectory,
+    grid: TimeGrid,
+    n: usize,
+) -> Result<(), StepError> {
+    let k = traj.len() - 1;
+    let (q0, v0) = (&traj.q[k], &traj.v[k]);
+    let start = StepStart {
+        step: n + 1,
+        t: grid.time(n),
+        dt: grid.dt,
+        q: q0,
+        v: v0,
+    };
+    // Extrapolate q_{n+1} cubically from the last four states (quadratically from three,
+    // linearly from two, by Δt v_0 at the start), and λ̄ quadratically from the last three
+    // steps: a better guess saves Newton iterations (the chain N = 3 converges in one
+    // iteration instead of two, the three-bar servo in 1.9 instead of 2.8).
+    let guess: Vec<f64> = if n == 0 {
+        (0..q0.len()).map(|i| q0[i] + grid.dt * v0[i]).collect()
+    } else {
+        extrapolate(&traj.q[k.saturating_sub(3)..=k])
+    };
+    let mu_guess = traj
+        .torques
+        .last()
+        .cloned()
+        .unwrap_or_else(|| vec![0.0; system.actuators.len()]);
+    // λ̄ of the first step is unknown (traj.lambda[0] repeats the first step's).
+    let lambda_guess = if n >= 3 {
+        extrapolate(&traj.lambda[k - 2..=k])
+    } else {
+        traj.lambda[k].clone()
+    };
+    let solution = stepper.step(&start, &guess, &lambda_guess, &mu_guess)?;
+    let record = energy_step(
+        system,
+        &start,
+        &solution.q,
+        &solution.v,
+        &solution.mu,
+        &traj.energy[k],
+    );
+    traj.torques.push(solution.mu);
+    traj.saturated.push(solution.saturated);
+    traj.energy.push(record);
+    traj.constraint_violation
+        .push(solution.constraint_violation);
+    traj.iterations.push(solution.iterations);
+    traj.factorisations.push(solution.factorisations);
+    if n == 0 {
+        traj.lambda[0] = solution.lambda.clone();
     }
-    Ok(traj)
+    traj.q.push(solution.q);
+    traj.v.push(solution.v);
+    traj.lambda.push(solution.lambda);
+    Ok(())
 }
 
 /// Energy record at t_{n+1} and the residual R_n of the step; the input work includes the

@@ -5,6 +5,7 @@
 pub mod fastest;
 pub mod replay;
 pub mod settings;
+pub mod streamed;
 pub mod text;
 
 use std::path::Path;
@@ -60,66 +61,27 @@ impl Completed {
         Summary::of(m, &m.system.servos, &self.trajectory, self.scenario.grid.dt)
     }
 
-    /// The summary line on the internal dynamics of a servo run, if analysed.
+    /// The summary line on the internal dynamics of a servo run, if analysed (the series of
+    /// [`Completed::internal_dynamics`]).
     pub fn internal_line(&self, series: Option<&[Option<(f64, f64)>]>) -> Option<String> {
-        let series = series?;
-        let start = series.first().copied().flatten()?;
-        let known: Vec<(f64, f64)> = series.iter().flatten().copied().collect();
-        let max_growth = known.iter().map(|x| x.0).fold(f64::NEG_INFINITY, f64::max);
-        let min_coupling = known.iter().map(|x| x.1).fold(f64::INFINITY, f64::min);
-        let sys = &self.scenario.mechanism.system;
-        if sys.servo_count() + sys.constraint_count() >= sys.dim() {
-            return Some(format!(
-                "internal   none: the servo constraints prescribe the whole motion; coupling down to {min_coupling:.3e}"
-            ));
+        let mut stats = InternalStats::new(self.scenario.grid.dt);
+        for (x, e) in series?.iter().zip(&self.trajectory.energy) {
+            stats.add(*x, e.t);
         }
-        let word = |g: f64| {
-            if g * self.scenario.grid.dt > 1e-6 {
-                "unstable"
-            } else if g * self.scenario.grid.dt < -1e-6 {
-                "stable"
-            } else {
-                "marginal"
-            }
-        };
-        let mut line = format!(
-            "internal   growth rate {:+.4} 1/s at the start ({}), at most {:+.4} 1/s along the run ({}); coupling down to {min_coupling:.3e}",
-            start.0,
-            word(start.0),
-            max_growth,
-            word(max_growth)
-        );
-        if word(max_growth) == "unstable" {
-            let t = series
-                .iter()
-                .zip(&self.trajectory.energy)
-                .find(|(x, _)| x.is_some_and(|x| word(x.0) == "unstable"))
-                .map_or(0.0, |(_, e)| e.t);
-            line.push_str(&format!(
-                "\nwarning    the internal dynamics turn unstable from t = {t:.4} s: deviations from this motion grow (see `servodyn check`)"
-            ));
-        }
-        if min_coupling < 1e-2 {
-            line.push_str("\nwarning    the servo/actuator coupling gets small: the mechanism nears a singular configuration");
-        }
-        Some(line)
+        stats.line(&self.scenario.mechanism.system)
     }
 
     /// The internal-dynamics growth rate and coupling at every state of a servo run (small
     /// problems only, see [`crate::analysis::internal::ALONG_RUN_LIMIT`]).
     pub fn internal_dynamics(&self) -> Option<Vec<Option<(f64, f64)>>> {
-        let sys = &self.scenario.mechanism.system;
-        let unknowns = sys.dim() + sys.constraint_count() + sys.actuators.len();
-        (!sys.servos.is_empty() && unknowns <= crate::analysis::internal::ALONG_RUN_LIMIT).then(
-            || {
-                crate::analysis::internal::along_run(
-                    sys,
-                    &self.trajectory,
-                    self.scenario.grid.dt,
-                    self.scenario.newton,
-                )
-            },
-        )
+        streamed::analyses_internal(&self.scenario).then(|| {
+            crate::analysis::internal::along_run(
+                &self.scenario.mechanism.system,
+                &self.trajectory,
+                self.scenario.grid.dt,
+                self.scenario.newton,
+            )
+        })
     }
 
     /// `states.csv` (with the internal-dynamics columns `internal_growth` [1/s] and
@@ -146,6 +108,80 @@ impl Completed {
             tables.push(("torques.csv", torques_table(m, &self.trajectory)));
         }
         render(tables)
+    }
+}
+
+/// What the summary says of the internal dynamics along a servo run, gathered state by state.
+#[derive(Debug, Clone)]
+pub struct InternalStats {
+    dt: f64,
+    /// The analysis at the first state, once it is added.
+    start: Option<Option<(f64, f64)>>,
+    max_growth: f64,
+    min_coupling: f64,
+    unstable_from: Option<f64>,
+}
+
+/// How a growth rate g reads over a step Δt.
+fn stability(g: f64, dt: f64) -> &'static str {
+    if g * dt > 1e-6 {
+        "unstable"
+    } else if g * dt < -1e-6 {
+        "stable"
+    } else {
+        "marginal"
+    }
+}
+
+impl InternalStats {
+    /// No state yet, for a run with steps `dt`.
+    pub fn new(dt: f64) -> Self {
+        Self {
+            dt,
+            start: None,
+            max_growth: f64::NEG_INFINITY,
+            min_coupling: f64::INFINITY,
+            unstable_from: None,
+        }
+    }
+
+    /// Adds the growth rate and coupling at the next state (at time t), if analysed there.
+    pub fn add(&mut self, value: Option<(f64, f64)>, t: f64) {
+        self.start.get_or_insert(value);
+        let Some((g, c)) = value else { return };
+        self.max_growth = self.max_growth.max(g);
+        self.min_coupling = self.min_coupling.min(c);
+        if self.unstable_from.is_none() && stability(g, self.dt) == "unstable" {
+            self.unstable_from = Some(t);
+        }
+    }
+
+    /// The summary lines (none if the first state was not analysed).
+    pub fn line(&self, sys: &crate::model::System) -> Option<String> {
+        let start = self.start.flatten()?;
+        let (max_growth, min_coupling) = (self.max_growth, self.min_coupling);
+        if sys.servo_count() + sys.constraint_count() >= sys.dim() {
+            return Some(format!(
+                "internal   none: the servo constraints prescribe the whole motion; coupling down to {min_coupling:.3e}"
+            ));
+        }
+        let word = |g: f64| stability(g, self.dt);
+        let mut line = format!(
+            "internal   growth rate {:+.4} 1/s at the start ({}), at most {:+.4} 1/s along the run ({}); coupling down to {min_coupling:.3e}",
+            start.0,
+            word(start.0),
+            max_growth,
+            word(max_growth)
+        );
+        if let Some(t) = self.unstable_from {
+            line.push_str(&format!(
+                "\nwarning    the internal dynamics turn unstable from t = {t:.4} s: deviations from this motion grow (see `servodyn check`)"
+            ));
+        }
+        if min_coupling < 1e-2 {
+            line.push_str("\nwarning    the servo/actuator coupling gets small: the mechanism nears a singular configuration");
+        }
+        Some(line)
     }
 }
 
@@ -269,20 +305,8 @@ pub fn run_interruptible(
     );
     let (trajectory, failure) = match result {
         Ok(t) => (t, None),
-        Err(e) if e.error.reason == crate::scheme::simulate::INTERRUPTED => {
-            let at = e.partial.energy.last().map_or(0.0, |x| x.t);
-            let msg = format!(
-                "{}: interrupted (SIGINT or SIGTERM) after step {} at t = {at:.6} s",
-                scenario.file,
-                e.error.step - 1
-            );
-            (*e.partial, Some(msg))
-        }
         Err(e) => {
-            let mut msg = format!("{}: {}", scenario.file, e.error);
-            if !m.system.servos.is_empty() {
-                msg.push_str(&text::servo_failure_hint(&scenario, &e.partial));
-            }
+            let msg = streamed::failure_message(&scenario, &e.error, &e.partial);
             (*e.partial, Some(msg))
         }
     };
@@ -310,6 +334,15 @@ pub fn memory_estimate(s: &Scenario) -> u64 {
     let sys = &s.mechanism.system;
     let per_state = 2 * sys.dim() + sys.constraint_count() + 2 * sys.actuators.len() + 12;
     (s.grid.steps as u64 + 1) * per_state as u64 * 8
+}
+
+/// The peak resident memory of this process so far (`VmHWM` of /proc/self/status), if it
+/// says \[bytes\].
+pub fn peak_memory() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
 }
 
 /// The memory the system has available (`MemAvailable` of /proc/meminfo), if it says.

@@ -9,6 +9,7 @@ use servodyn::study::Failure;
 /// is its own), and prints their rows.
 pub fn bench(
     sizes: Vec<usize>,
+    steps: Vec<usize>,
     servo: Vec<PathBuf>,
     solver: String,
     one: Option<usize>,
@@ -21,7 +22,7 @@ pub fn bench(
     })?;
     if one.is_some() || one_servo {
         let file = servo.first().filter(|_| one_servo).map(PathBuf::as_path);
-        let line = servodyn::bench::one_case(one, file, kind)?;
+        let line = servodyn::bench::one_case(one, steps[0], file, kind)?;
         println!("{line}");
         return Ok(());
     }
@@ -37,7 +38,13 @@ pub fn bench(
     );
     let mut cases: Vec<Vec<String>> = sizes
         .iter()
-        .map(|n| vec!["--one".to_string(), n.to_string()])
+        .flat_map(|n| {
+            steps.iter().map(move |s| {
+                ["--one", &n.to_string(), "--steps", &s.to_string()]
+                    .map(String::from)
+                    .to_vec()
+            })
+        })
         .collect();
     cases.extend(servo.iter().map(|file| {
         vec![

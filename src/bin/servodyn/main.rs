@@ -75,9 +75,11 @@ Prints a summary: Newton iterations, energy residual, constraint and servo error
 torque per actuator, input work, dissipated energy, final joint coordinates (angles in rad and \
 degrees, slides in m). DIR is written as a unit: the results go into a fresh directory beside \
 it that is renamed into place at the end (with --force replacing the old DIR whole), a lock \
-refuses a second writer, and leftovers of a killed run are removed by the next one. A run that \
-fails part-way publishes its results up to the failure with PARTIAL.txt (the error), and exits \
-with code 4.\n\n\
+refuses a second writer, and leftovers of a killed run are removed by the next one. The rows \
+are written as the steps complete and only the last states are kept, so memory does not grow \
+with the steps (the summary's `memory` line gives the peak). A run that fails part-way, or is \
+stopped by SIGINT or SIGTERM, publishes its results up to there with PARTIAL.txt (the error), \
+and exits with code 4.\n\n\
 Torque limits (scenario key `limit` of an actuator, or --torque-limit): each step keeps the \
 mechanism's equations exact and the torques within their limits, and follows the servo path as \
 closely as the limits allow (least squares, weighted by the servo's `weight`). torques.csv then \
@@ -221,6 +223,16 @@ problem of that scenario as a case, e.g. --servo trajectories/three_bar.toml."
             value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000)
         )]
         sizes: Vec<usize>,
+        /// Steps of each chain case, comma separated: several give the peak memory against
+        /// the steps (constant: the stepper keeps the last states only), e.g.
+        /// `--sizes 300 --steps 1000,10000,100000`. Runs over 1000 steps are timed once.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "1000",
+            value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000_000)
+        )]
+        steps: Vec<usize>,
         /// A scenario to time as a servo case (repeatable).
         #[arg(long, value_name = "FILE")]
         servo: Vec<PathBuf>,
@@ -316,11 +328,12 @@ fn main() -> ExitCode {
         } => replay::check(&scenario, &set, &torque_limit, fastest),
         Command::Bench {
             sizes,
+            steps,
             servo,
             solver,
             one,
             one_servo,
-        } => bench::bench(sizes, servo, solver, one, one_servo),
+        } => bench::bench(sizes, steps, servo, solver, one, one_servo),
         Command::Figures { recipe, out } => figures::figures(&recipe, &out, opts).map(|written| {
             for p in written {
                 println!("wrote {}", p.display());

@@ -1,16 +1,18 @@
 //! `servodyn run`.
 
 use std::path::Path;
-
-use servodyn::study::text::model_lines;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use servodyn::study::{Failure, check_memory, memory_estimate, run_interruptible};
+use servodyn::study::streamed::run_streamed;
+use servodyn::study::text::model_lines;
+use servodyn::study::{Failure, peak_memory};
 
 use crate::out::{OutputOptions, Progress, load, publish, stage, write};
 
-/// `servodyn run`. A run that fails part-way writes what it computed, flagged as partial in
-/// `PARTIAL.txt` and in the summary, and still exits with the run's failure.
+/// `servodyn run`. The rows are written as the steps complete (into the unpublished output,
+/// published whole at the end), so memory does not grow with the steps. A run that fails
+/// part-way publishes what it computed, flagged as partial in `PARTIAL.txt` and in the
+/// summary, and still exits with the run's failure.
 pub fn run(
     path: &Path,
     out: &Path,
@@ -19,50 +21,50 @@ pub fn run(
     opts: OutputOptions,
 ) -> Result<(), Failure> {
     let scenario = load(path, set, limits)?;
-    check_memory(memory_estimate(&scenario), "the run")?;
     let staged = stage(out, opts)?;
     let bar = Progress::new(
         scenario.grid.steps,
         "{bar:40} step {pos}/{len}, {elapsed}, about {eta} to go",
         opts.quiet,
     );
-    // SIGINT and SIGTERM stop the run after the step in progress; what it computed is written
-    // and published with PARTIAL.txt, as for a failure.
+    // SIGINT and SIGTERM stop the run after the step in progress; what it computed is
+    // published with PARTIAL.txt, as for a failure.
     static STOP: AtomicBool = AtomicBool::new(false);
     let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
-    let (done, failure) = run_interruptible(scenario, &mut |n| bar.set(n), &|| {
+    let done = run_streamed(&scenario, staged.dir(), &mut |n| bar.set(n), &|| {
         STOP.load(Ordering::SeqCst)
-    });
+    })?;
     bar.finish();
-    // The internal-dynamics series is computed once, for the files and the summary.
-    let internal = done.internal_dynamics();
-    let mut files = done.files(internal.as_deref())?;
-    if let Some(msg) = &failure {
-        files.push((
-            "PARTIAL.txt".to_string(),
-            format!("partial results: the run stopped early\n{msg}\n").into_bytes(),
-        ));
+    let mut files = done.files.clone();
+    if let Some(msg) = &done.failure {
+        let partial = format!("partial results: the run stopped early\n{msg}\n").into_bytes();
+        write(staged.dir(), &[("PARTIAL.txt".to_string(), partial)])?;
+        files.push("PARTIAL.txt".into());
     }
-    write(staged.dir(), &files)?;
     publish(staged)?;
     if !opts.quiet {
-        for line in model_lines(&done.scenario)
+        for line in model_lines(&scenario)
             .into_iter()
-            .chain(done.summary().lines())
-            .chain(done.internal_line(internal.as_deref()))
+            .chain(done.summary.lines())
+            .chain(done.internal.clone())
         {
             println!("{line}");
         }
-        if failure.is_some() {
+        if let Some(peak) = peak_memory() {
             println!(
-                "partial    the run stopped at t = {:.6} s: these are the results up to there (see PARTIAL.txt)",
-                done.trajectory.energy.last().map_or(0.0, |e| e.t)
+                "memory     peak {:.1} MiB resident (the rows are written as the steps complete)",
+                peak as f64 / (1u64 << 20) as f64
             );
         }
-        let names: Vec<&str> = files.iter().map(|f| f.0.as_str()).collect();
-        println!("wrote      {} in {}", names.join(", "), out.display());
+        if done.failure.is_some() {
+            println!(
+                "partial    the run stopped at t = {:.6} s: these are the results up to there (see PARTIAL.txt)",
+                done.end_time
+            );
+        }
+        println!("wrote      {} in {}", files.join(", "), out.display());
     }
-    match failure {
+    match done.failure {
         Some(msg) => Err(Failure::Run(format!(
             "{msg}\npartial results up to the failure were written to {}",
             out.display()
