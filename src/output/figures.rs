@@ -198,6 +198,21 @@ pub fn strobe_figure(
 
 /// The servo error |y − s| of every run over time, one panel per servo.
 pub fn servo_error_figure(path: &Path, title: &str, runs: &[Labelled]) -> Result<(), String> {
+    let errors: Vec<Vec<Vec<f64>>> = runs
+        .iter()
+        .map(|r| servo_errors(&r.mechanism.system.servos, r.trajectory))
+        .collect();
+    servo_error_figure_of(path, title, runs, &errors)
+}
+
+/// [`servo_error_figure`] with the errors given: `errors[k][n][j]` of run k at its state n
+/// for servo j (as read back from `states.csv`).
+pub fn servo_error_figure_of(
+    path: &Path,
+    title: &str,
+    runs: &[Labelled],
+    errors: &[Vec<Vec<f64>>],
+) -> Result<(), String> {
     let Some(first) = runs.first() else {
         return Ok(());
     };
@@ -213,21 +228,19 @@ pub fn servo_error_figure(path: &Path, title: &str, runs: &[Labelled]) -> Result
             y_label: "|y − s| [m]".into(),
             series: runs
                 .iter()
+                .zip(errors)
                 .enumerate()
-                .map(|(k, r)| {
-                    let errors = servo_errors(&r.mechanism.system.servos, r.trajectory);
-                    Series {
-                        label: r.label.clone(),
-                        points: r
-                            .trajectory
-                            .energy
-                            .iter()
-                            .zip(&errors)
-                            .map(|(e, err)| (e.t, err[j]))
-                            .collect(),
-                        color: k,
-                        dashed: false,
-                    }
+                .map(|(k, (r, errors))| Series {
+                    label: r.label.clone(),
+                    points: r
+                        .trajectory
+                        .energy
+                        .iter()
+                        .zip(errors)
+                        .map(|(e, err)| (e.t, err[j]))
+                        .collect(),
+                    color: k,
+                    dashed: false,
                 })
                 .collect(),
         })

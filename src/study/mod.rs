@@ -5,6 +5,7 @@
 pub mod fastest;
 pub mod replay;
 pub mod settings;
+pub mod shards;
 pub mod streamed;
 pub mod text;
 

@@ -3,7 +3,7 @@
 
 use std::fmt::Write as _;
 
-use super::{Completed, Failure};
+use super::Failure;
 use crate::analysis::internal::{Verdict, internal_dynamics};
 use crate::analysis::percussion::passive_links;
 use crate::analysis::summary::Summary;
@@ -96,92 +96,160 @@ fn describe(law: &FrictionLaw, kind: CoordinateKind) -> String {
     }
 }
 
-/// One row of the comparison per summary figure: its name and its value for every run.
-fn summary_rows(runs: &[(String, Completed)]) -> Vec<(String, Vec<f64>)> {
-    let summaries: Vec<Summary> = runs.iter().map(|r| r.1.summary()).collect();
-    let mut rows: Vec<(String, Vec<f64>)> = Vec::new();
-    let first = &summaries[0];
-    for (j, a) in first.actuators.iter().enumerate() {
-        rows.push((
-            format!("{} peak [{}]", a.name, a.unit),
-            summaries.iter().map(|s| s.actuators[j].peak).collect(),
-        ));
-        rows.push((
-            format!("{} RMS [{}]", a.name, a.unit),
-            summaries.iter().map(|s| s.actuators[j].rms).collect(),
-        ));
-    }
-    for (j, a) in first.actuators.iter().enumerate() {
-        if summaries.iter().any(|s| s.actuators[j].limit.is_some()) {
-            rows.push((
-                format!("{} saturated [s]", a.name),
-                summaries
-                    .iter()
-                    .map(|s| s.actuators[j].saturated_time)
-                    .collect(),
-            ));
-        }
-    }
-    rows.push((
-        "input work W [J]".into(),
-        summaries.iter().map(|s| s.input_work).collect(),
-    ));
-    rows.push((
-        "dissipated A_D [J]".into(),
-        summaries.iter().map(|s| s.dissipated).collect(),
-    ));
-    rows.push((
-        "final H [J]".into(),
-        summaries.iter().map(|s| s.final_hamiltonian).collect(),
-    ));
-    if first.max_servo_error.is_some() {
-        rows.push((
-            "max servo error [m]".into(),
-            summaries
-                .iter()
-                .map(|s| s.max_servo_error.unwrap_or(f64::NAN))
-                .collect(),
-        ));
-    }
-    rows.push((
-        "max |R_n| [J]".into(),
-        summaries.iter().map(|s| s.max_residual).collect(),
-    ));
-    for (k, (c, _)) in first.final_coordinates.iter().enumerate() {
-        rows.push((
-            format!("final {} [{}]", c.joint, c.kind.table_unit()),
-            summaries
-                .iter()
-                .map(|s| c.kind.in_table_unit(s.final_coordinates[k].1))
-                .collect(),
-        ));
-    }
-    rows
+/// One setting's row of a comparison: its label, its status (`ok`, `failed after t = …`)
+/// and its summary figures by name, every actuator's `saturated` figure included (NaN where
+/// the setting has no limit on it). A sharded comparison keeps it in each setting's
+/// directory (`summary.csv`, [`SummaryRecord::to_csv`]) for `servodyn merge`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SummaryRecord {
+    /// The setting's label.
+    pub label: String,
+    /// `ok` or where it failed.
+    pub status: String,
+    /// (figure, value) in the table's order.
+    pub values: Vec<(String, f64)>,
 }
 
-/// The side-by-side table of summaries as text, and as the CSV of `summary.csv` (one row
-/// per setting: its label, its status, its figures).
-pub fn summary_table(runs: &[(String, Completed)], status: &[String]) -> (String, Vec<u8>) {
-    let rows = summary_rows(runs);
-    let width = runs
+impl SummaryRecord {
+    /// The row of a run's summary.
+    pub fn of(label: &str, status: &str, s: &Summary) -> Self {
+        let mut values = Vec::new();
+        for a in &s.actuators {
+            values.push((format!("{} peak [{}]", a.name, a.unit), a.peak));
+            values.push((format!("{} RMS [{}]", a.name, a.unit), a.rms));
+        }
+        for a in &s.actuators {
+            let saturated = if a.limit.is_some() {
+                a.saturated_time
+            } else {
+                f64::NAN
+            };
+            values.push((format!("{} saturated [s]", a.name), saturated));
+        }
+        values.push(("input work W [J]".into(), s.input_work));
+        values.push(("dissipated A_D [J]".into(), s.dissipated));
+        values.push(("final H [J]".into(), s.final_hamiltonian));
+        if let Some(e) = s.max_servo_error {
+            values.push(("max servo error [m]".into(), e));
+        }
+        values.push(("max |R_n| [J]".into(), s.max_residual));
+        for (c, v) in &s.final_coordinates {
+            values.push((
+                format!("final {} [{}]", c.joint, c.kind.table_unit()),
+                c.kind.in_table_unit(*v),
+            ));
+        }
+        Self {
+            label: label.into(),
+            status: status.into(),
+            values,
+        }
+    }
+
+    /// The record as a CSV of one row (`setting`, `status`, its figures; numbers in the
+    /// shortest form that reads back to the same value).
+    pub fn to_csv(&self) -> Vec<u8> {
+        let mut header = vec!["setting".to_string(), "status".to_string()];
+        header.extend(self.values.iter().map(|v| v.0.clone()));
+        let mut row = vec![self.label.clone(), self.status.clone()];
+        row.extend(self.values.iter().map(|v| format!("{:e}", v.1)));
+        csv_text(&header, &[row])
+    }
+
+    /// Reads a record written by [`SummaryRecord::to_csv`]; `file` names it in errors.
+    pub fn from_csv(bytes: &[u8], file: &str) -> Result<Self, Failure> {
+        let bad = |why: String| Failure::Input(format!("{file}: {why}"));
+        let mut r = csv::Reader::from_reader(bytes);
+        let header: Vec<String> = r
+            .headers()
+            .map_err(|e| bad(e.to_string()))?
+            .iter()
+            .map(String::from)
+            .collect();
+        let row = r
+            .records()
+            .next()
+            .ok_or_else(|| bad("has no row".into()))?
+            .map_err(|e| bad(e.to_string()))?;
+        if header.len() < 2 || header[0] != "setting" || header[1] != "status" {
+            return Err(bad(
+                "expected the columns setting, status, then the figures".into(),
+            ));
+        }
+        let values = header[2..]
+            .iter()
+            .zip(row.iter().skip(2))
+            .map(|(h, v)| {
+                v.parse::<f64>()
+                    .map(|x| (h.clone(), x))
+                    .map_err(|_| bad(format!("column `{h}`: `{v}` is not a number")))
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Self {
+            label: row[0].to_string(),
+            status: row[1].to_string(),
+            values,
+        })
+    }
+}
+
+/// The figures of the table in order: the first record's, a `saturated` figure only where
+/// some setting has a limit on that actuator.
+fn table_columns(records: &[SummaryRecord]) -> Vec<String> {
+    let Some(first) = records.first() else {
+        return Vec::new();
+    };
+    first
+        .values
         .iter()
-        .map(|r| r.0.chars().count() + 2)
-        .chain(status.iter().map(|s| s.chars().count() + 2))
+        .enumerate()
+        .filter(|(k, (name, _))| {
+            !name.ends_with(" saturated [s]")
+                || records
+                    .iter()
+                    .any(|r| r.values.get(*k).is_some_and(|v| !v.1.is_nan()))
+        })
+        .map(|(_, (name, _))| name.clone())
+        .collect()
+}
+
+/// A record's value of figure `name` (a `saturated` figure of an unlimited actuator is 0).
+fn value_of(r: &SummaryRecord, name: &str) -> f64 {
+    let v = r
+        .values
+        .iter()
+        .find(|v| v.0 == name)
+        .map_or(f64::NAN, |v| v.1);
+    if v.is_nan() && name.ends_with(" saturated [s]") {
+        0.0
+    } else {
+        v
+    }
+}
+
+/// The side-by-side table of the settings' records as text, and as the CSV of `summary.csv`
+/// (one row per setting: its label, its status, its figures).
+pub fn summary_table(records: &[SummaryRecord]) -> (String, Vec<u8>) {
+    let columns = table_columns(records);
+    let width = records
+        .iter()
+        .map(|r| r.label.chars().count().max(r.status.chars().count()) + 2)
         .fold(16, usize::max);
     let mut text = String::new();
     let _ = write!(text, "{:<24}", "");
-    for (label, _) in runs {
-        let _ = write!(text, "{label:>width$}");
+    for r in records {
+        let _ = write!(text, "{:>width$}", r.label);
     }
     text.push('\n');
     let _ = write!(text, "{:<24}", "status");
-    for s in status {
-        let _ = write!(text, "{s:>width$}");
+    for r in records {
+        let _ = write!(text, "{:>width$}", r.status);
     }
     text.push('\n');
-    for (name, values) in &rows {
+    for name in &columns {
         let _ = write!(text, "{name:<24}");
-        for v in values {
+        for r in records {
+            let v = value_of(r, name);
             let cell = if v.abs() != 0.0 && (v.abs() < 1e-3 || v.abs() >= 1e7) {
                 format!("{v:.3e}")
             } else {
@@ -192,19 +260,17 @@ pub fn summary_table(runs: &[(String, Completed)], status: &[String]) -> (String
         text.push('\n');
     }
     let mut header = vec!["setting".to_string(), "status".to_string()];
-    header.extend(rows.iter().map(|r| r.0.clone()));
-    let records: Vec<Vec<String>> = runs
+    header.extend(columns.iter().cloned());
+    let rows: Vec<Vec<String>> = records
         .iter()
-        .zip(status)
-        .enumerate()
-        .map(|(k, ((label, _), s))| {
-            [label.clone(), s.clone()]
+        .map(|r| {
+            [r.label.clone(), r.status.clone()]
                 .into_iter()
-                .chain(rows.iter().map(|r| format!("{:e}", r.1[k])))
+                .chain(columns.iter().map(|c| format!("{:e}", value_of(r, c))))
                 .collect()
         })
         .collect();
-    (text, csv_text(&header, &records))
+    (text, csv_text(&header, &rows))
 }
 
 /// What a failed servo run means, from the internal dynamics at the start and at the last

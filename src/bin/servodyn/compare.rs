@@ -4,11 +4,11 @@ use std::path::Path;
 
 use rayon::prelude::*;
 use servodyn::output::figures::{
-    energy_comparison, servo_error_figure, strobe_figure, torque_comparison,
+    energy_comparison, servo_error_figure, servo_error_figure_of, strobe_figure, torque_comparison,
 };
 use servodyn::scenario::Scenario;
 use servodyn::study::settings::{Setting, Sweep, TorqueLimit, comparison_settings};
-use servodyn::study::text::{model_lines, summary_table};
+use servodyn::study::text::{SummaryRecord, model_lines, summary_table};
 use servodyn::study::{Completed, Failure, check_memory, labelled, memory_estimate, run_observed};
 
 use crate::out::{OutputOptions, Progress, load, publish, stage, write};
@@ -29,11 +29,13 @@ pub struct CompareOptions {
 }
 
 /// The settings of the comparison, each with its scenario built once; with torque limits,
-/// each setting also without them.
-fn build_settings(
+/// each setting also without them. Refused if `held` runs at once (at most all of them) would
+/// not fit into memory.
+pub fn build_settings(
     base: &Scenario,
     opts: &CompareOptions,
     quiet: bool,
+    held: usize,
 ) -> Result<(Vec<Setting>, Vec<Scenario>), Failure> {
     let sweeps: Vec<Sweep> = opts
         .sweeps
@@ -67,11 +69,15 @@ fn build_settings(
             .for_each(|s| s.label.push_str(", limited"));
         settings.extend(twins);
     }
-    // Before anything is built: the results of all settings must fit into memory.
-    let total = memory_estimate(base) * settings.len() as u64;
+    // Before anything is built: the results held at once must fit into memory.
+    let held = held.min(settings.len());
+    let total = memory_estimate(base) * held as u64;
     check_memory(
         total,
-        &format!("the comparison of {} settings", settings.len()),
+        &format!(
+            "the comparison of {} settings ({held} held at once)",
+            settings.len()
+        ),
     )?;
     if settings.len() > 100 && !quiet {
         eprintln!(
@@ -149,7 +155,12 @@ fn write_outcomes(
         write(&dir.join(&s.dir), &files)?;
         runs.push((label, done));
     }
-    let (text, csv) = summary_table(&runs, &statuses);
+    let records: Vec<SummaryRecord> = runs
+        .iter()
+        .zip(&statuses)
+        .map(|((label, done), st)| SummaryRecord::of(label, st, &done.summary()))
+        .collect();
+    let (text, csv) = summary_table(&records);
     write(dir, &[("summary.csv".to_string(), csv)])?;
     let (mut drawn, mut dirs) = (Vec::new(), Vec::new());
     for ((run, st), s) in runs.into_iter().zip(&statuses).zip(settings) {
@@ -164,6 +175,19 @@ fn write_outcomes(
     Ok((drawn, text))
 }
 
+/// --jobs threads for the builds, the runs and the figures, at most one per core.
+pub fn worker_pool(jobs: usize, quiet: bool) -> Result<rayon::ThreadPool, Failure> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if jobs > cores && !quiet {
+        eprintln!("warning: --jobs {jobs} is more than the {cores} cores here; using {cores}");
+    }
+    let jobs = if jobs == 0 { cores } else { jobs.min(cores) };
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs)
+        .build()
+        .map_err(|e| Failure::Run(format!("cannot start {jobs} worker threads: {e}")))
+}
+
 /// `servodyn compare`: one run per setting, figures and a summary table; with torque limits,
 /// each setting also without them. A failed setting keeps its results up to the failure,
 /// flagged in its directory and in summary.csv, and the command then exits with code 4.
@@ -174,24 +198,9 @@ pub fn compare(
     output: OutputOptions,
 ) -> Result<(), Failure> {
     let base = load(path, &opts.set, &opts.limits)?;
-    // --jobs threads for the builds, the runs and the figures, at most one per core.
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    if opts.jobs > cores && !output.quiet {
-        eprintln!(
-            "warning: --jobs {} is more than the {cores} cores here; using {cores}",
-            opts.jobs
-        );
-    }
-    let jobs = if opts.jobs == 0 {
-        cores
-    } else {
-        opts.jobs.min(cores)
-    };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs)
-        .build()
-        .map_err(|e| Failure::Run(format!("cannot start {jobs} worker threads: {e}")))?;
-    let (settings, scenarios) = pool.install(|| build_settings(&base, opts, output.quiet))?;
+    let pool = worker_pool(opts.jobs, output.quiet)?;
+    let (settings, scenarios) =
+        pool.install(|| build_settings(&base, opts, output.quiet, usize::MAX))?;
     let staged = stage(out, output)?;
     let outcomes = pool.install(|| run_all(&settings, scenarios, output.quiet));
     let failed: Vec<String> = outcomes
@@ -231,6 +240,21 @@ pub fn compare(
     )))
 }
 
+/// The comparison figures: torques.png (unless `skip_torques`), energy.png, servo_error.png
+/// (servos with torque limits; the errors computed from the runs, or as given), and one
+/// strobe_<setting>.png per run whose coordinates are held (`strobes`: the settings'
+/// directory names).
+pub struct Figures<'a> {
+    /// The runs, labelled.
+    pub runs: Vec<servodyn::output::figures::Labelled<'a>>,
+    /// The servo errors of every run at its states, when read back rather than computed.
+    pub errors: Option<Vec<Vec<Vec<f64>>>>,
+    /// The directory names of the runs, for their strobe figures; empty for none.
+    pub strobes: Vec<String>,
+    /// Leave out torques.png (its times are not known from decimated rows).
+    pub skip_torques: bool,
+}
+
 /// torques.png, energy.png and one strobe_<setting>.png per run.
 fn draw_comparison(
     out: &Path,
@@ -238,12 +262,28 @@ fn draw_comparison(
     runs: &[(String, Completed)],
     settings: &[String],
 ) -> Result<(), Failure> {
+    draw_figures(
+        out,
+        name,
+        &Figures {
+            runs: labelled(runs),
+            errors: None,
+            strobes: settings.to_vec(),
+            skip_torques: false,
+        },
+    )
+}
+
+/// Draws the comparison figures into `out`, in parallel.
+pub fn draw_figures(out: &Path, name: &str, figures: &Figures) -> Result<(), Failure> {
     type Job<'a> = Box<dyn Fn() -> Result<(), String> + Send + Sync + 'a>;
-    let labelled = labelled(runs);
-    let labelled = &labelled;
-    let system = &labelled[0].mechanism.system;
+    let labelled = &figures.runs;
+    let Some(first) = labelled.first() else {
+        return Ok(());
+    };
+    let system = &first.mechanism.system;
     let mut jobs: Vec<Job> = Vec::new();
-    if !system.actuators.is_empty() {
+    if !system.actuators.is_empty() && !figures.skip_torques {
         jobs.push(Box::new(move || {
             torque_comparison(
                 &out.join("torques.png"),
@@ -259,18 +299,19 @@ fn draw_comparison(
             labelled,
         )
     }));
-    for (run, setting) in labelled.iter().zip(settings) {
+    for (run, setting) in labelled.iter().zip(&figures.strobes) {
         jobs.push(Box::new(move || {
             strobe_figure(&out.join(format!("strobe_{setting}.png")), name, run, 12)
         }));
     }
     if system.actuators.iter().any(|a| a.limit.is_some()) && !system.servos.is_empty() {
         jobs.push(Box::new(move || {
-            servo_error_figure(
-                &out.join("servo_error.png"),
-                &format!("{name}: servo error"),
-                labelled,
-            )
+            let path = out.join("servo_error.png");
+            let title = format!("{name}: servo error");
+            match &figures.errors {
+                Some(errors) => servo_error_figure_of(&path, &title, labelled, errors),
+                None => servo_error_figure(&path, &title, labelled),
+            }
         }));
     }
     // The figures are independent: draw them in parallel, report the first failure.

@@ -10,9 +10,11 @@ use clap::{Parser, Subcommand};
 mod bench;
 mod compare;
 mod figures;
+mod merge;
 mod out;
 mod replay;
 mod run;
+mod shard;
 
 #[derive(Parser)]
 #[command(
@@ -126,7 +128,13 @@ KEY=V1,V2,... (any scenario key; several sweeps give every combination), e.g.\n 
 --sweep joint3.friction.d=0,500,1000,3000\n  \
 --sweep 'joint3.friction={ d = 0 },{ law = \"coulomb\", coulomb = 200, smoothing = 0.01 }'\n\
 A key may start with an entry's name (joint3.friction.d for joints.joint3.friction.d). Without \
---damping and --sweep, the scenario's [compare] section is used. Settings run in parallel."
+--damping and --sweep, the scenario's [compare] section is used. Settings run in parallel.\n\n\
+Sharded (clusters): --shard K/N runs the K-th of N parts of the settings (setting i, counted from \
+0 in the order of the summary table, belongs to part i mod N + 1), publishes each setting's \
+directory in DIR as it completes and writes DIR/shard-K-of-N.toml; the parts may share DIR. \
+--shard slurm takes K and N from a Slurm job array (SLURM_ARRAY_TASK_ID, SLURM_ARRAY_TASK_MIN, \
+SLURM_ARRAY_TASK_COUNT). --resume keeps the settings a killed part finished and runs the rest. \
+`servodyn merge OUT DIR...` then writes the comparison as the unsharded command does."
     )]
     Compare {
         /// The scenario file (TOML, or a URDF robot description).
@@ -155,6 +163,31 @@ A key may start with an entry's name (joint3.friction.d for joints.joint3.fricti
         /// Worker threads for the settings (0: one per core; 1: one after another).
         #[arg(long, default_value_t = 0, value_name = "N")]
         jobs: usize,
+        /// Run only part K of N of the settings (`K/N`, or `slurm` for a Slurm job array's
+        /// task); assemble the parts with `servodyn merge`.
+        #[arg(long, value_name = "K/N|slurm")]
+        shard: Option<String>,
+        /// With --shard: keep the settings whose directories are complete in DIR (an
+        /// interrupted part run again), run the others.
+        #[arg(long, requires = "shard")]
+        resume: bool,
+    },
+    /// Assemble a sharded comparison: summary.csv, the figures and every setting's directory,
+    /// as the unsharded `compare` writes them.
+    #[command(
+        long_about = "Assemble the comparison of `servodyn compare ... --shard K/N` from the \
+--out directories of its parts (one or several; parts may share one): checks that every part \
+of the same comparison is there and finished (a missing or unfinished part is named, with the \
+command that completes it), then writes in OUT summary.csv, torques.png, energy.png, \
+servo_error.png (with torque limits), strobe_SETTING.png and one directory per setting, the \
+same files as the unsharded compare. The scenario must still be where the parts read it."
+    )]
+    Merge {
+        /// The merged comparison's directory.
+        out: PathBuf,
+        /// The parts' --out directories.
+        #[arg(required = true, value_name = "DIR")]
+        parts: Vec<PathBuf>,
     },
     /// Drive the mechanism with a torque table and see how far it strays from the servo path.
     #[command(
@@ -302,18 +335,27 @@ fn main() -> ExitCode {
             set,
             torque_limit,
             jobs,
-        } => compare::compare(
-            &scenario,
-            &out,
-            &compare::CompareOptions {
+            shard,
+            resume,
+        } => {
+            let options = compare::CompareOptions {
                 set: with_every(set),
                 damping,
                 sweeps: sweep,
                 limits: torque_limit,
                 jobs,
-            },
-            opts,
-        ),
+            };
+            match shard {
+                None => compare::compare(&scenario, &out, &options, opts),
+                Some(text) => {
+                    servodyn::study::shards::Shard::parse(&text, &|v| std::env::var(v).ok())
+                        .and_then(|part| {
+                            shard::compare_shard(&scenario, &out, &options, part, resume, opts)
+                        })
+                }
+            }
+        }
+        Command::Merge { out, parts } => merge::merge(&out, &parts, opts),
         Command::Replay {
             scenario,
             torques,
