@@ -239,10 +239,10 @@ pub trait Sink {
 }
 
 /// States a streamed run holds at most before it hands them to its sink.
-const PART_STATES: usize = 256;
+pub const PART_STATES: usize = 256;
 
 /// States kept after a part is handed on: the extrapolation's history.
-const KEPT_STATES: usize = 4;
+pub const KEPT_STATES: usize = 4;
 
 /// The reason of a run stopped by its [`Sink`].
 pub const SINK_STOPPED: &str = "its results could not be written";
