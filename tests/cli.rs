@@ -55,7 +55,10 @@ fn run_writes_states_and_energy_with_headers() {
         assert!(o.stdout.contains(key), "summary lacks {key}: {}", o.stdout);
     }
     let states = std::fs::read_to_string(dir.join("out/states.csv")).unwrap();
-    assert_eq!(states.lines().next().unwrap(), "t,hinge,bar.x,bar.y");
+    assert_eq!(
+        states.lines().next().unwrap(),
+        "t,hinge,bar.x,bar.y,bar.d1x,bar.d1y,bar.d2x,bar.d2y"
+    );
     assert_eq!(states.lines().count(), 1 + 1001);
     let energy = std::fs::read_to_string(dir.join("out/energy.csv")).unwrap();
     assert_eq!(
@@ -82,7 +85,9 @@ fn run_writes_states_and_energy_with_headers() {
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
-    assert_eq!(names.len(), 2, "{names:?}");
+    let mut names = names;
+    names.sort();
+    assert_eq!(names, ["energy.csv", "geometry.toml", "states.csv"]);
 }
 
 #[test]

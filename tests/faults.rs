@@ -256,7 +256,10 @@ fn an_output_directory_is_replaced_as_a_unit() {
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect();
     names.sort();
-    assert_eq!(names, ["energy.csv", "states.csv", "torques.csv"]);
+    assert_eq!(
+        names,
+        ["energy.csv", "geometry.toml", "states.csv", "torques.csv"]
+    );
     assert!(leftovers(&out).is_empty());
     // --out naming a file, with and without --force.
     let file = dir.join("file.txt");

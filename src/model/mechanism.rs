@@ -176,15 +176,21 @@ impl Mechanism {
     pub fn state_columns(&self) -> Vec<String> {
         let mut cols: Vec<String> = self.coordinates.iter().map(|a| a.joint.clone()).collect();
         for b in &self.bodies {
-            cols.push(format!("{}.x", b.name));
-            cols.push(format!("{}.y", b.name));
+            for c in ["x", "y", "d1x", "d1y", "d2x", "d2y"] {
+                cols.push(format!("{}.{c}", b.name));
+            }
         }
         for p in &self.particles {
             cols.extend(p.coordinate_names());
         }
         for b in &self.spatial {
-            for c in ["x", "y", "z", "d3x", "d3y", "d3z"] {
+            for c in ["x", "y", "z"] {
                 cols.push(format!("{}.{c}", b.name));
+            }
+            for d in ["d1", "d2", "d3"] {
+                for c in ["x", "y", "z"] {
+                    cols.push(format!("{}.{d}{c}", b.name));
+                }
             }
         }
         cols
@@ -194,15 +200,16 @@ impl Mechanism {
     pub fn state_values(&self, q: &[f64]) -> Vec<f64> {
         let mut row: Vec<f64> = self.coordinates.iter().map(|a| q[a.coordinate]).collect();
         for b in &self.bodies {
-            row.push(q[b.offset]);
-            row.push(q[b.offset + 1]);
+            row.extend_from_slice(&q[b.offset..b.offset + 6]);
         }
         for p in &self.particles {
             row.extend_from_slice(&q[p.offset..p.offset + p.dim]);
         }
         for b in &self.spatial {
             row.extend(b.centre(q).iter());
-            row.extend(b.director_value(q, 2).iter());
+            for i in 0..3 {
+                row.extend(b.director_value(q, i).iter());
+            }
         }
         row
     }

@@ -1,6 +1,8 @@
 //! Results: CSV tables written atomically, and figures drawn with plotters.
 
+pub mod animation;
 pub mod figures;
+pub mod geometry;
 pub mod plot;
 pub mod staged;
 pub mod stream;

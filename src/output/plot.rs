@@ -49,7 +49,7 @@ pub struct Panel {
     pub series: Vec<Series>,
 }
 
-fn fonts() {
+pub(crate) fn fonts() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         // The embedded font is valid; a failure here would only show as missing text.

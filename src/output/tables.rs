@@ -42,6 +42,30 @@ impl Table {
     }
 }
 
+/// Reads a CSV file of numbers with a header (as the tables here are written); errors name
+/// the file and the row.
+pub fn read_table(path: &Path) -> Result<Table, String> {
+    let bad = |why: String| format!("{}: {why}", path.display());
+    let mut r = csv::Reader::from_path(path).map_err(|e| bad(format!("cannot read: {e}")))?;
+    let header: Vec<String> = r
+        .headers()
+        .map_err(|e| bad(e.to_string()))?
+        .iter()
+        .map(String::from)
+        .collect();
+    let mut rows = Vec::new();
+    for (line, record) in r.records().enumerate() {
+        let record = record.map_err(|e| bad(e.to_string()))?;
+        let row = record
+            .iter()
+            .map(|x| x.parse::<f64>())
+            .collect::<Result<Vec<f64>, _>>()
+            .map_err(|_| bad(format!("row {}: not a number", line + 2)))?;
+        rows.push(row);
+    }
+    Ok(Table { header, rows })
+}
+
 /// Writes one row of numbers, each in Rust's shortest round-trip form.
 pub fn write_row<W: Write>(w: &mut csv::Writer<W>, row: &[f64]) -> Result<(), csv::Error> {
     w.write_record(row.iter().map(|x| format!("{x:e}")))
@@ -69,16 +93,16 @@ pub const STATES_COLUMNS: [(&str, &str); 7] = [
         "Θ [rad] or s [m]",
     ),
     (
-        "`BODY.x`, `BODY.y` for every planar body",
-        "centre of mass [m]",
+        "`BODY.x`, `BODY.y`, `BODY.d1x`, `.d1y`, `BODY.d2x`, `.d2y` for every planar body",
+        "centre of mass [m] and the directors d1, d2 (unit; a body point X is at x + X1 d1 + X2 d2)",
     ),
     (
         "`PARTICLE.x` (`.y`, `.z`) for every particle",
         "position [m]",
     ),
     (
-        "`BODY.x`, `.y`, `.z`, `BODY.d3x`, `.d3y`, `.d3z` for every spatial body",
-        "centre of mass [m] and the third director (unit)",
+        "`BODY.x`, `.y`, `.z`, `BODY.d1x` … `BODY.d3z` (d1, d2, d3, each x, y, z) for every spatial body",
+        "centre of mass [m] and the directors (unit; a body point X is at x + X1 d1 + X2 d2 + X3 d3)",
     ),
     (
         "`SERVO.target_x`, `SERVO.target_y` (`SERVO.target_z` in space; `SERVO.target` on a joint coordinate), `SERVO.error` for every servo",

@@ -2,6 +2,7 @@
 //! the replay of a torque table, and the text of reports. Everything is returned, nothing
 //! printed: the command line lives in the binary.
 
+pub mod animate;
 pub mod fastest;
 pub mod replay;
 pub mod settings;
@@ -86,8 +87,8 @@ impl Completed {
     }
 
     /// `states.csv` (with the internal-dynamics columns `internal_growth` [1/s] and
-    /// `coupling` when the series of [`Completed::internal_dynamics`] is given), `energy.csv`
-    /// and, with actuators, `torques.csv`.
+    /// `coupling` when the series of [`Completed::internal_dynamics`] is given), `energy.csv`,
+    /// with actuators `torques.csv`, and `geometry.toml` ([`geometry_file`]).
     pub fn files(
         &self,
         internal: Option<&[Option<(f64, f64)>]>,
@@ -108,9 +109,25 @@ impl Completed {
         if !m.system.actuators.is_empty() {
             tables.push(("torques.csv", torques_table(m, &self.trajectory)));
         }
-        render(tables)
+        let mut files = render(tables)?;
+        files.push(geometry_file(m, None));
+        Ok(files)
     }
 }
+
+/// `geometry.toml` of a run of `mech` (what `servodyn animate` needs beside `states.csv`),
+/// with the setting's label in a comparison.
+pub fn geometry_file(
+    mech: &crate::model::mechanism::Mechanism,
+    label: Option<&str>,
+) -> (String, Vec<u8>) {
+    let mut g = crate::output::geometry::Geometry::of(mech);
+    g.label = label.map(String::from);
+    (GEOMETRY.to_string(), g.to_toml().into_bytes())
+}
+
+/// The name of the geometry file in a run directory.
+pub const GEOMETRY: &str = "geometry.toml";
 
 /// What the summary says of the internal dynamics along a servo run, gathered state by state.
 #[derive(Debug, Clone)]

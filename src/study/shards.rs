@@ -144,25 +144,9 @@ impl Manifest {
 
 /// Reads a CSV file into its header and rows of numbers; errors name the file.
 fn read_numbers(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), Failure> {
-    let bad = |why: String| Failure::Input(format!("{}: {why}", path.display()));
-    let mut r = csv::Reader::from_path(path).map_err(|e| bad(format!("cannot read: {e}")))?;
-    let header: Vec<String> = r
-        .headers()
-        .map_err(|e| bad(e.to_string()))?
-        .iter()
-        .map(String::from)
-        .collect();
-    let mut rows = Vec::new();
-    for (line, record) in r.records().enumerate() {
-        let record = record.map_err(|e| bad(e.to_string()))?;
-        let row = record
-            .iter()
-            .map(|x| x.parse::<f64>())
-            .collect::<Result<Vec<f64>, _>>()
-            .map_err(|_| bad(format!("row {}: not a number", line + 2)))?;
-        rows.push(row);
-    }
-    Ok((header, rows))
+    crate::output::tables::read_table(path)
+        .map(|t| (t.header, t.rows))
+        .map_err(Failure::Input)
 }
 
 /// What the comparison figures need of a setting's run, read back from its directory: the

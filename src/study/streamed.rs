@@ -86,7 +86,11 @@ pub fn run_streamed(
     let output = |e: String| Failure::Output(format!("{}: {e}", dir.display()));
     let tables = StreamedTables::create(dir, m, every, internal)
         .map_err(|e| output(format!("cannot create the result files ({e})")))?;
-    let files = tables.names();
+    let mut files = tables.names();
+    let (name, bytes) = super::geometry_file(m, None);
+    crate::output::tables::write_atomic(&dir.join(&name), &bytes)
+        .map_err(|e| output(format!("cannot write {name} ({e})")))?;
+    files.push(name);
     let mut recorder = Recorder {
         scenario,
         tables,

@@ -46,6 +46,14 @@ struct FigureSpec {
     body: Option<String>,
     /// `director_trace`, `integrals`: the director (1, 2 or 3).
     director: Option<usize>,
+    /// `animation`: frames per second (default 25).
+    fps: Option<f64>,
+    /// `animation`: simulated seconds per second (default 1).
+    speed: Option<f64>,
+    /// `animation`: width and height in pixels (default 500 × 440 per panel).
+    size: Option<[u32; 2]>,
+    /// `animation`: azimuth and elevation of a spatial view in degrees.
+    view: Option<[f64; 2]>,
 }
 
 /// One run of a figure.
@@ -209,12 +217,39 @@ fn draw(f: &FigureSpec, path: &Path, runs: &[(&RunSpec, &str, &Completed)]) -> R
         }),
         "integrals" => body_and_axis(f, first)
             .and_then(|(body, axis)| integrals_figure(path, &f.title, &labelled, body, axis)),
+        "animation" => return animation(f, path, runs),
         other => Err(format!(
-            "figure {}: unknown kind `{other}` (known: torques, energy, residual, strobe, servo_error, torque_speed, coordinate, director_trace, integrals)",
+            "figure {}: unknown kind `{other}` (known: torques, energy, residual, strobe, servo_error, torque_speed, coordinate, director_trace, integrals, animation)",
             f.file
         )),
     };
     drawn.map_err(Failure::Output)
+}
+
+/// An `animation` figure: the runs side by side in a GIF.
+fn animation(
+    f: &FigureSpec,
+    path: &Path,
+    runs: &[(&RunSpec, &str, &Completed)],
+) -> Result<(), Failure> {
+    let motions = runs
+        .iter()
+        .map(|(_, label, done)| servodyn::study::animate::motion_of(done, label))
+        .collect::<Result<Vec<_>, _>>()?;
+    let cols = motions.len().min(3) as u32;
+    let rows = motions.len().div_ceil(3) as u32;
+    let opts = servodyn::output::animation::AnimationOptions {
+        fps: f.fps.unwrap_or(25.0),
+        speed: f.speed.unwrap_or(1.0),
+        size: f.size.map_or((500 * cols, 440 * rows), |[w, h]| (w, h)),
+        view: f.view.map(|[a, e]| servodyn::output::animation::View {
+            azimuth: a.to_radians(),
+            elevation: e.to_radians(),
+        }),
+    };
+    servodyn::output::animation::animate(path, &motions, &opts)
+        .map(|_| ())
+        .map_err(|e| Failure::Output(format!("figure {}: {e}", f.file)))
 }
 
 /// `servodyn figures`: every figure of the recipe, its distinct runs computed once (in

@@ -7,6 +7,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod animate;
 mod bench;
 mod compare;
 mod figures;
@@ -279,12 +280,50 @@ problem of that scenario as a case, e.g. --servo trajectories/three_bar.toml."
         #[arg(long, hide = true)]
         one_servo: bool,
     },
-    /// Regenerate every PNG in figures/ from the shipped scenarios, as figures/figures.toml
-    /// lists them.
+    /// Animate a run or a comparison as a GIF, from the files it wrote.
+    #[command(
+        long_about = "Write an animated GIF of the motion in DIR: the --out directory of \
+`servodyn run` (its geometry.toml, states.csv and torques.csv are all it needs, so a run made \
+earlier or elsewhere animates too) or of `servodyn compare` (its settings side by side on one \
+clock, in the order of summary.csv; up to 6, chosen with --setting). Each panel shows the \
+bodies (planar outlines; a spatial body as its equivalent bar), the joints as pins (the \
+ground's with a triangle), each point servo's prescribed path (grey), its point (magenta) and \
+its trace so far, the time, and one bar per actuator: its torque against its limit (or its \
+largest value), red while the actuator sits at a bound. Planar runs are seen in their plane; \
+spatial runs in an orthographic view that puts the motion's largest extent in the picture \
+(the least-spread direction towards the viewer), or --view AZIMUTH,ELEVATION in degrees. \
+Frames are at t_0 + k speed/fps, the state between two written states interpolated \
+linearly; a frame shows the torque of the step in progress."
+    )]
+    Animate {
+        /// The run or comparison directory.
+        dir: PathBuf,
+        /// The GIF to write (default: DIR.gif beside DIR).
+        #[arg(long, value_name = "FILE.gif")]
+        out: Option<PathBuf>,
+        /// Frames per second.
+        #[arg(long, default_value_t = 25.0)]
+        fps: f64,
+        /// Simulated seconds per second of the GIF (0.5 for slow motion).
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+        /// Size of the GIF in pixels (default 500x440 per panel).
+        #[arg(long, value_name = "WxH")]
+        size: Option<String>,
+        /// View of spatial runs: azimuth and elevation in degrees.
+        #[arg(long, value_name = "AZ,EL", allow_hyphen_values = true)]
+        view: Option<String>,
+        /// A setting of a comparison to show (its directory name or label). Repeatable.
+        #[arg(long = "setting", value_name = "DIR")]
+        settings: Vec<String>,
+    },
+    /// Regenerate every PNG and GIF in figures/ from the shipped scenarios, as
+    /// figures/figures.toml lists them.
     #[command(
         long_about = "Draw the figures a recipe file lists (default figures/figures.toml, \
 the figures of this repository). Each [[figure]] entry names its file, its kind (torques, \
-energy, residual, coordinate, strobe, servo_error, director_trace, integrals), its title and \
+energy, residual, coordinate, strobe, servo_error, director_trace, integrals, torque_speed, \
+animation: a GIF with the keys fps, speed, size = [W, H] and view = [AZ, EL]), its title and \
 its runs: a scenario (relative to the recipe file) with a label and optionally --set keys \
 (`set`), a damping value (`damping`), torque limits dropped (`unlimited = true`), a failure \
 allowed (`allow_failure = true`, the run up to it is drawn), the scenario's own [compare] \
@@ -376,6 +415,26 @@ fn main() -> ExitCode {
             one,
             one_servo,
         } => bench::bench(sizes, steps, servo, solver, one, one_servo),
+        Command::Animate {
+            dir,
+            out,
+            fps,
+            speed,
+            size,
+            view,
+            settings,
+        } => animate::animate(
+            &animate::AnimateArgs {
+                dir,
+                out,
+                fps,
+                speed,
+                size,
+                view,
+                settings,
+            },
+            opts.quiet,
+        ),
         Command::Figures { recipe, out } => figures::figures(&recipe, &out, opts).map(|written| {
             for p in written {
                 println!("wrote {}", p.display());

@@ -39,6 +39,11 @@ pub fn replay(
         ("energy.csv", energy_table(&r.trajectory)),
     ])?;
     write(staged.dir(), &files)?;
+    // For `servodyn animate`: the replay writes no torques.csv, so its picture has no bars.
+    let mut geometry = servodyn::output::geometry::Geometry::of(m);
+    geometry.actuators.clear();
+    let name = servodyn::study::GEOMETRY.to_string();
+    write(staged.dir(), &[(name, geometry.to_toml().into_bytes())])?;
     publish(staged)?;
     let summary = Summary::of(m, &r.servos, &r.trajectory, scn.grid.dt);
     if output.quiet {
