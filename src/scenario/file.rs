@@ -72,6 +72,39 @@ pub struct ScenarioFile {
     /// What the output files hold (`[output]`).
     #[serde(default)]
     pub output: OutputSpec,
+    /// The feedback law of `servodyn track` (`[tracking]`).
+    #[serde(default)]
+    pub tracking: Option<TrackingSpec>,
+}
+
+/// `[tracking]`: the PD law that `servodyn track` adds to a reference run's torques on each
+/// actuated coordinate.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackingSpec {
+    /// `"joint"` (default): a PD law per actuator on its joint coordinate against the
+    /// reference's; `"output"`: a PD law on the servo outputs' errors from their paths, mapped
+    /// to the actuators through the outputs' response to them.
+    pub space: Option<String>,
+    /// Closed-loop bandwidth ω \[rad/s\] of every actuated coordinate: k_p = J ω²,
+    /// k_d = 2 ζ J ω with J the coordinate's effective inertia at the start.
+    pub bandwidth: Option<f64>,
+    /// ζ for the gains from `bandwidth` (default 1).
+    pub damping_ratio: Option<f64>,
+    /// Gains by actuator name, overriding those from `bandwidth`: `NAME = { kp, kd }`.
+    #[serde(default)]
+    pub gains: std::collections::BTreeMap<String, GainSpec>,
+}
+
+/// The PD gains of one actuator.
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainSpec {
+    /// k_p \[N m/rad, or N/m on a slide\].
+    pub kp: f64,
+    /// k_d \[N m s/rad, or N s/m\].
+    #[serde(default)]
+    pub kd: f64,
 }
 
 /// `[output]`: decimation of the written tables.

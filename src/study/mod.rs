@@ -9,6 +9,7 @@ pub mod settings;
 pub mod shards;
 pub mod streamed;
 pub mod text;
+pub mod track;
 
 use std::path::Path;
 

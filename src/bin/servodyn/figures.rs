@@ -54,6 +54,19 @@ struct FigureSpec {
     size: Option<[u32; 2]>,
     /// `animation`: azimuth and elevation of a spatial view in degrees.
     view: Option<[f64; 2]>,
+    /// `tracking`: the plants, one per value of a key, tracking the first run.
+    plants: Option<PlantsSpec>,
+    /// `tracking`: the `--set` overrides of the feedback law (`tracking.bandwidth=…`).
+    #[serde(default)]
+    tracking: Vec<String>,
+}
+
+/// The plants of a `tracking` figure: the first run's scenario with `key` set to each value.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlantsSpec {
+    key: String,
+    values: Vec<f64>,
 }
 
 /// One run of a figure.
@@ -218,12 +231,51 @@ fn draw(f: &FigureSpec, path: &Path, runs: &[(&RunSpec, &str, &Completed)]) -> R
         "integrals" => body_and_axis(f, first)
             .and_then(|(body, axis)| integrals_figure(path, &f.title, &labelled, body, axis)),
         "animation" => return animation(f, path, runs),
+        "tracking" => return tracking(f, path, runs),
         other => Err(format!(
-            "figure {}: unknown kind `{other}` (known: torques, energy, residual, strobe, servo_error, torque_speed, coordinate, director_trace, integrals, animation)",
+            "figure {}: unknown kind `{other}` (known: torques, energy, residual, strobe, servo_error, torque_speed, coordinate, director_trace, integrals, animation, tracking)",
             f.file
         )),
     };
     drawn.map_err(Failure::Output)
+}
+
+/// A `tracking` figure: the plants of `plants` tracking the first run (the reference), each
+/// open loop and with the feedback law of `tracking`; their peak servo deviation against the
+/// key's value.
+fn tracking(
+    f: &FigureSpec,
+    path: &Path,
+    runs: &[(&RunSpec, &str, &Completed)],
+) -> Result<(), Failure> {
+    let fail = |m: &str| Failure::Input(format!("figure {}: {m}", f.file));
+    let (spec, _, done) = runs.first().ok_or_else(|| fail("no reference run"))?;
+    let plants = f
+        .plants
+        .as_ref()
+        .ok_or_else(|| fail("a tracking figure needs plants = { key, values }"))?;
+    let reference = servodyn::study::track::Reference::of(done);
+    let file = PathBuf::from(&done.scenario.file);
+    let list = plants
+        .values
+        .iter()
+        .map(|v| {
+            let mut set = spec.set.clone();
+            set.push(format!("{}={v:?}", plants.key));
+            set.extend(f.tracking.iter().cloned());
+            let (file, label) = (file.clone(), format!("{} = {v}", plants.key));
+            let model = move || scenario::load(&file, &set).map_err(Failure::from);
+            Ok(crate::track::Plant {
+                plant: model()?,
+                label,
+                dir: String::new(),
+                x: Some(*v),
+                model: Box::new(model),
+            })
+        })
+        .collect::<Result<Vec<_>, Failure>>()?;
+    let pairs = crate::track::run_pairs(list, &|_| Ok(reference.clone()))?;
+    crate::track::deviation_figure(path, &f.title, &pairs, &plants.key)
 }
 
 /// An `animation` figure: the runs side by side in a GIF.

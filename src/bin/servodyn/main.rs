@@ -16,6 +16,7 @@ mod out;
 mod replay;
 mod run;
 mod shard;
+mod track;
 
 #[derive(Parser)]
 #[command(
@@ -172,6 +173,46 @@ SLURM_ARRAY_TASK_COUNT). --resume keeps the settings a killed part finished and 
         /// interrupted part run again), run the others.
         #[arg(long, requires = "shard")]
         resume: bool,
+        /// Every setting is a plant tracking the --reference run, open loop and with the
+        /// scenario's [tracking] feedback: deviation.png, torques.png, summary.csv.
+        #[arg(long, requires = "reference", conflicts_with = "shard")]
+        track: bool,
+        /// With --track: the reference run's directory (of `servodyn run`).
+        #[arg(long, value_name = "RUN_DIR", requires = "track")]
+        reference: Option<PathBuf>,
+    },
+    /// Drive a plant with a reference run's torques plus feedback on the actuated joints.
+    #[command(
+        long_about = "Drive the mechanism of SCENARIO (the plant: with its own --set changes, \
+e.g. other friction) without its servo constraints by the torques of a reference run (RUN_DIR, \
+written by `servodyn run` on the same time grid) plus a PD law per actuator on the error of its \
+joint coordinate against the reference's: tau = clip(tau_ff + kp (Theta_ref - Theta) + kd \
+(dTheta_ref - dTheta)/dt), evaluated at each step's mid-point (implicit, stable for any gains), \
+clipped to the actuator's limits. Gains from the scenario's [tracking] section: bandwidth = w \
+[rad/s] and damping_ratio = z (default 1) give kp = J w^2, kd = 2 z J w with J the joint's \
+effective inertia at the start, or [tracking.gains] NAME = { kp = ..., kd = ... }; --open-loop \
+drops the feedback. The feedback's work is input work: the energy balance closes at round-off. \
+Writes states.csv (with each servo's error from its path), energy.csv, torques.csv (NAME = the \
+applied torque, NAME.feedforward, NAME.feedback, NAME.saturated with limits), deviation.csv \
+(JOINT.deviation = Theta - Theta_ref for every joint coordinate) and geometry.toml, and prints \
+the deviations and the feedback's share. `servodyn compare SCENARIO --sweep ... --track \
+--reference RUN_DIR` runs every setting as a plant, open loop and with feedback."
+    )]
+    Track {
+        /// The plant's scenario file.
+        scenario: PathBuf,
+        /// The reference run's directory.
+        #[arg(long, value_name = "RUN_DIR")]
+        reference: PathBuf,
+        /// Output directory.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Override a plant key (see `run --help`). Repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// No feedback: the reference's torques alone.
+        #[arg(long)]
+        open_loop: bool,
     },
     /// Assemble a sharded comparison: summary.csv, the figures and every setting's directory,
     /// as the unsharded `compare` writes them.
@@ -323,7 +364,9 @@ linearly; a frame shows the torque of the step in progress."
         long_about = "Draw the figures a recipe file lists (default figures/figures.toml, \
 the figures of this repository). Each [[figure]] entry names its file, its kind (torques, \
 energy, residual, coordinate, strobe, servo_error, director_trace, integrals, torque_speed, \
-animation: a GIF with the keys fps, speed, size = [W, H] and view = [AZ, EL]), its title and \
+animation: a GIF with the keys fps, speed, size = [W, H] and view = [AZ, EL]; tracking: the \
+plants = { key, values } tracking the first run, the feedback law's --set keys in tracking), \
+its title and \
 its runs: a scenario (relative to the recipe file) with a label and optionally --set keys \
 (`set`), a damping value (`damping`), torque limits dropped (`unlimited = true`), a failure \
 allowed (`allow_failure = true`, the run up to it is drawn), the scenario's own [compare] \
@@ -337,6 +380,23 @@ settings (`compare = true`) and a colour index (`color`). Each distinct run is c
         #[arg(long, default_value = "figures", value_name = "DIR")]
         out: PathBuf,
     },
+}
+
+/// `compare`, one part of it (`--shard`), or its plant sweep (`--track`).
+fn compare_variant(
+    scenario: &std::path::Path,
+    out: &std::path::Path,
+    options: &compare::CompareOptions,
+    (shard, resume): (Option<String>, bool),
+    reference: Option<PathBuf>,
+    opts: out::OutputOptions,
+) -> Result<(), servodyn::study::Failure> {
+    match (shard, reference) {
+        (None, Some(reference)) => track::compare_track(scenario, &reference, out, options, opts),
+        (None, None) => compare::compare(scenario, out, options, opts),
+        (Some(text), _) => servodyn::study::shards::Shard::parse(&text, &|v| std::env::var(v).ok())
+            .and_then(|part| shard::compare_shard(scenario, out, options, part, resume, opts)),
+    }
 }
 
 fn main() -> ExitCode {
@@ -376,6 +436,8 @@ fn main() -> ExitCode {
             jobs,
             shard,
             resume,
+            track,
+            reference,
         } => {
             let options = compare::CompareOptions {
                 set: with_every(set),
@@ -384,17 +446,24 @@ fn main() -> ExitCode {
                 limits: torque_limit,
                 jobs,
             };
-            match shard {
-                None => compare::compare(&scenario, &out, &options, opts),
-                Some(text) => {
-                    servodyn::study::shards::Shard::parse(&text, &|v| std::env::var(v).ok())
-                        .and_then(|part| {
-                            shard::compare_shard(&scenario, &out, &options, part, resume, opts)
-                        })
-                }
-            }
+            let reference = reference.filter(|_| track);
+            compare_variant(&scenario, &out, &options, (shard, resume), reference, opts)
         }
         Command::Merge { out, parts } => merge::merge(&out, &parts, opts),
+        Command::Track {
+            scenario,
+            reference,
+            out,
+            set,
+            open_loop,
+        } => track::track(
+            &scenario,
+            &reference,
+            &out,
+            &with_every(set),
+            open_loop,
+            opts,
+        ),
         Command::Replay {
             scenario,
             torques,

@@ -6,3 +6,4 @@ pub mod friction;
 pub mod gravity;
 pub mod input;
 pub mod spring;
+pub mod tracking;
