@@ -7,27 +7,17 @@
 
 mod common;
 
+use common::*;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use servodyn::output::animation::{
     AnimationOptions, BAR, Layout, MARKER, SATURATED, View, frame_times,
 };
 use servodyn::study::animate::motions;
 
-fn servodyn(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_servodyn"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap()
-}
-
 fn temp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("servodyn-anim-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    fresh_dir("anim", name)
 }
 
 fn s(p: &Path) -> &str {

@@ -5,24 +5,15 @@
 
 mod common;
 
+use common::*;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
 use servodyn::study::shards::Shard;
 
-fn servodyn(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_servodyn"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap()
-}
-
 fn temp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("servodyn-shards-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    fresh_dir("shards", name)
 }
 
 fn s(p: &Path) -> &str {

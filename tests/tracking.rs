@@ -10,7 +10,6 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use common::*;
 use servodyn::model::Input;
@@ -18,19 +17,8 @@ use servodyn::model::forces::tracking::{OutputTracking, TrackingDrive};
 use servodyn::scenario::Scenario;
 use servodyn::study::track::{Tracked, law, read_reference, track};
 
-fn servodyn(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_servodyn"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap()
-}
-
 fn temp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("servodyn-track-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+    fresh_dir("track", name)
 }
 
 /// The reference run of a shipped scenario, written by `servodyn run`.

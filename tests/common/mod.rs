@@ -207,3 +207,21 @@ pub fn assert_newton_matrix(
         }
     }
 }
+
+/// Runs the servodyn binary with `args` in the repository's root.
+pub fn servodyn(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_servodyn"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap()
+}
+
+/// A fresh, empty directory under the system's temporary directory, named by the test's
+/// `group`, this process and `name`.
+pub fn fresh_dir(group: &str, name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("servodyn-{group}-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}

@@ -12,7 +12,7 @@ use servodyn::study::text::{SummaryRecord, summary_table};
 
 use crate::compare::{CompareOptions, Figures, build_settings, draw_figures, worker_pool};
 use crate::out::{OutputOptions, load, publish, stage, write};
-use crate::shard::{RECORD, STROBE, read_record};
+use crate::shard::{RECORD, STROBE, failures, read_record};
 
 /// The manifests (`shard-K-of-N.toml`) in the given directories, with their directory.
 fn manifests(dirs: &[PathBuf]) -> Result<Vec<(PathBuf, Manifest)>, Failure> {
@@ -206,11 +206,7 @@ pub fn merge(out: &Path, dirs: &[PathBuf], output: OutputOptions) -> Result<(), 
             m.of
         );
     }
-    let failed: Vec<String> = records
-        .iter()
-        .filter(|r| r.status != "ok")
-        .map(|r| format!("setting `{}`: {}", r.label, r.status))
-        .collect();
+    let failed = failures(&records);
     if failed.is_empty() {
         return Ok(());
     }

@@ -154,11 +154,7 @@ pub fn compare_shard(
             shard.manifest_name()
         );
     }
-    let failed: Vec<String> = records
-        .iter()
-        .filter(|r| r.status != "ok")
-        .map(|r| format!("setting `{}`: {}", r.label, r.status))
-        .collect();
+    let failed = failures(&records);
     if failed.is_empty() {
         return Ok(());
     }
@@ -170,6 +166,15 @@ pub fn compare_shard(
         out.display(),
         failed.join("\n")
     )))
+}
+
+/// `setting `LABEL`: STATUS` of every setting that did not finish.
+pub fn failures(records: &[SummaryRecord]) -> Vec<String> {
+    records
+        .iter()
+        .filter(|r| r.status != "ok")
+        .map(|r| format!("setting `{}`: {}", r.label, r.status))
+        .collect()
 }
 
 /// The summary rows of this part's settings, read from their directories.
