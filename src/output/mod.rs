@@ -3,6 +3,7 @@
 pub mod animation;
 pub mod figures;
 pub mod geometry;
+pub mod motion;
 pub mod plot;
 pub mod staged;
 pub mod stream;
