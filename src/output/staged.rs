@@ -42,18 +42,37 @@ fn live_writer(pid: u32) -> bool {
         .is_ok_and(|c| String::from_utf8_lossy(&c).contains("servodyn"))
 }
 
+/// Creates `lock` holding this process's id, atomically: the id is written to a file of its
+/// own (`LOCK-PID`) first and hard-linked into place, so that no reader ever sees a lock
+/// without its id (an empty lock read as stale would let a second writer in). Where the file
+/// system has no hard links, the lock is created and written in two steps.
+fn create_lock(lock: &Path) -> std::io::Result<()> {
+    let pid = std::process::id();
+    let own = PathBuf::from(format!("{}-{pid}", lock.display()));
+    let linked = (|| {
+        let mut f = fs::File::create(&own)?;
+        writeln!(f, "{pid}")?;
+        f.sync_all()?;
+        fs::hard_link(&own, lock)
+    })();
+    let _ = fs::remove_file(&own);
+    match linked {
+        Err(e) if e.kind() != std::io::ErrorKind::AlreadyExists => {
+            let mut f = fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(lock)?;
+            writeln!(f, "{pid}")
+        }
+        other => other,
+    }
+}
+
 /// Takes the lock file, replacing a stale one once.
 fn take_lock(lock: &Path, target: &Path) -> Result<(), OutputError> {
     for _ in 0..2 {
-        match fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(lock)
-        {
-            Ok(mut f) => {
-                let _ = writeln!(f, "{}", std::process::id());
-                return Ok(());
-            }
+        match create_lock(lock) {
+            Ok(()) => return Ok(()),
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
                 let holder = fs::read_to_string(lock).unwrap_or_default();
                 match holder.trim().parse::<u32>() {
