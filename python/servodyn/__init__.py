@@ -6,15 +6,16 @@ servo-constraint inverse dynamics.
     run = s.run()
     run.torques          # numpy array: t at the steps' mid-points, one column per actuator
     run.to_pandas()      # {"states": DataFrame, "energy": ..., "torques": ...} (needs pandas)
+    servodyn.animate("out/three_bar", "three_bar.gif")   # a GIF of a run directory
 
 The arrays are the tables of the command line's CSV files (`servodyn run`), column names in
 `state_columns`, `energy_columns` and `torque_columns`. Runs release the GIL: threads run
 scenarios in parallel.
 """
 
-from ._servodyn import Run, RunError, Scenario, ScenarioError
+from ._servodyn import Run, RunError, Scenario, ScenarioError, animate
 
-__all__ = ["Run", "RunError", "Scenario", "ScenarioError", "compare", "to_pandas"]
+__all__ = ["Run", "RunError", "Scenario", "ScenarioError", "animate", "compare", "to_pandas"]
 
 
 def to_pandas(run):

@@ -430,9 +430,46 @@ impl Scenario {
     }
 }
 
+/// An animated GIF of a run directory or of a comparison's settings, as `servodyn animate`
+/// draws it; returns the number of frames. Errors as the command line's (a missing
+/// geometry.toml or states.csv is a ScenarioError).
+#[pyfunction]
+#[pyo3(signature = (directory, out, fps = 25.0, speed = 1.0, size = None, settings = None))]
+fn animate(
+    py: Python<'_>,
+    directory: PathBuf,
+    out: PathBuf,
+    fps: f64,
+    speed: f64,
+    size: Option<(u32, u32)>,
+    settings: Option<Vec<String>>,
+) -> PyResult<usize> {
+    if !(fps.is_finite() && (1.0..=100.0).contains(&fps) && speed.is_finite() && speed > 0.0) {
+        return Err(ScenarioError::new_err(format!(
+            "fps = {fps}, speed = {speed}: expected 1 ≤ fps ≤ 100 and speed > 0"
+        )));
+    }
+    py.detach(|| {
+        let runs = servodyn::study::animate::motions(&directory, &settings.unwrap_or_default())?;
+        let cols = runs.len().min(3) as u32;
+        let rows = runs.len().div_ceil(3) as u32;
+        let opts = servodyn::output::animation::AnimationOptions {
+            fps,
+            speed,
+            size: size.unwrap_or((500 * cols, 440 * rows)),
+            view: None,
+        };
+        servodyn::output::animation::animate(&out, &runs, &opts)
+            .map(|(_, frames)| frames)
+            .map_err(Failure::Output)
+    })
+    .map_err(failure_to_py)
+}
+
 /// The servodyn extension module.
 #[pymodule]
 fn _servodyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(animate, m)?)?;
     m.add_class::<Scenario>()?;
     m.add_class::<Run>()?;
     m.add("ScenarioError", m.py().get_type::<ScenarioError>())?;

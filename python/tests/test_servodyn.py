@@ -120,3 +120,17 @@ def test_the_dask_sweep_on_a_local_cluster_matches_the_serial_one():
     serial = dask_sweep.serial(dampings, points)
     assert len(distributed) == 4
     assert distributed.equals(serial), (distributed, serial)
+
+
+def test_animate_writes_the_gif_of_a_run_directory(cli_run, tmp_path):
+    gif = tmp_path / "run.gif"
+    frames = servodyn.animate(str(cli_run), str(gif), fps=10.0, size=(400, 300))
+    # 2.5 s at 10 frames per second, frame 0 included.
+    assert frames == 26
+    data = gif.read_bytes()
+    assert data[:6] == b"GIF89a"
+    assert int.from_bytes(data[6:8], "little") == 400
+    assert int.from_bytes(data[8:10], "little") == 300
+    with pytest.raises(servodyn.ScenarioError, match="neither a run directory"):
+        servodyn.animate(str(tmp_path / "absent"), str(tmp_path / "x.gif"))
+    assert not (tmp_path / "x.gif").exists()
