@@ -111,7 +111,7 @@ fn a_killed_part_resumes_without_redoing_its_finished_settings() {
             "--sweep",
             "joint3.friction.d=0,500,1000,2000,3000,4000,5000,6000",
             "--set",
-            "time.dt=0.001",
+            "time.dt=0.0005",
             "--jobs",
             "1",
         ];
