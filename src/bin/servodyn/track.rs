@@ -13,7 +13,7 @@ use servodyn::study::text::{SummaryRecord, model_lines, summary_table};
 use servodyn::study::track::{
     Reference, TrackSummary, Tracked, law, read_reference, track as run_track,
 };
-use servodyn::study::{Failure, geometry_file, render};
+use servodyn::study::{Failure, decimate_energy, decimate_states, geometry_file, render};
 
 use crate::compare::{CompareOptions, build_settings, worker_pool};
 use crate::out::{OutputOptions, load, publish, stage, write};
@@ -34,14 +34,20 @@ fn tracked(
 /// The files of a tracked run.
 fn files(t: &Tracked, plant: &Scenario) -> Result<Vec<(String, Vec<u8>)>, Failure> {
     let m = &plant.mechanism;
+    // `--every K` thins the tables of states as for `run`; torques.csv keeps every step.
+    let every = plant.spec.output.every.unwrap_or(1);
+    let states = states_table(m, &t.servos, &t.trajectory, None);
     let mut files = render(vec![
+        ("states.csv", decimate_states(states, every)),
         (
-            "states.csv",
-            states_table(m, &t.servos, &t.trajectory, None),
+            "energy.csv",
+            decimate_energy(energy_table(&t.trajectory), every),
         ),
-        ("energy.csv", energy_table(&t.trajectory)),
         ("torques.csv", t.torques_table(plant)),
-        ("deviation.csv", t.deviation_table(plant)),
+        (
+            "deviation.csv",
+            decimate_states(t.deviation_table(plant), every),
+        ),
     ])?;
     files.push(geometry_file(m, None));
     Ok(files)
