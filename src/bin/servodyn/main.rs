@@ -43,6 +43,11 @@ servodyn replay trajectories/three_bar.toml --torques out/three_bar_d3000/torque
 servodyn run trajectories/pendulum.toml --out out/free --set joints.hinge.friction.d=0\n  \
 servodyn run trajectories/heavy_top.toml --out out/top\n  \
 servodyn check trajectories/three_bar.toml\n  \
+servodyn animate out/three_bar\n  \
+servodyn track trajectories/three_bar.toml --reference out/three_bar_d3000 --out out/track \
+--set joints.joint3.friction.d=4000 --set tracking.bandwidth=10 --set 'tracking.space=\"output\"'\n  \
+servodyn compare trajectories/three_bar.toml --damping 0,1000,2000,3000 --shard 1/2 --out out/parts \
+(and --shard 2/2), then: servodyn merge out/sweep out/parts\n  \
 servodyn figures\n\n\
 Exit codes: 0 success, 2 usage error, 3 invalid scenario, override or torque file (the message \
 names the file and the key or line), 4 the run failed (Newton did not converge: the message gives \
