@@ -24,8 +24,11 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// A decoded GIF: its size and its frames as RGBA buffers.
+type Gif = ((u32, u32), Vec<Vec<u8>>);
+
 /// The frames of a GIF as RGBA buffers, with its size.
-fn decode(path: &Path) -> ((u32, u32), Vec<Vec<u8>>) {
+fn decode(path: &Path) -> Gif {
     let mut options = gif::DecodeOptions::new();
     options.set_color_output(gif::ColorOutput::RGBA);
     let mut decoder = options
@@ -74,38 +77,54 @@ fn path(t: f64) -> [f64; 3] {
     ]
 }
 
-#[test]
-fn frames_count_size_and_the_servo_marker_on_the_path() {
-    let dir = temp("marker");
+/// Runs `scenario` into DIR/run and animates it into DIR/run.gif at `fps` in `size`: the run
+/// directory, the decoded GIF, and the layout and frame times of the animation.
+fn animated(
+    dir: &Path,
+    scenario: &str,
+    fps: f64,
+    size: (u32, u32),
+) -> (PathBuf, Gif, Layout, Vec<f64>) {
     let run = dir.join("run");
+    let out = servodyn(&["run", scenario, "--out", s(&run), "--quiet"]);
     assert!(
-        servodyn(&[
-            "run",
-            "trajectories/three_bar.toml",
-            "--out",
-            s(&run),
-            "--quiet"
-        ])
-        .status
-        .success()
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
     );
     let gif = dir.join("run.gif");
+    let (fps_arg, size_arg) = (fps.to_string(), format!("{}x{}", size.0, size.1));
     let out = servodyn(&[
         "animate",
         s(&run),
         "--out",
         s(&gif),
         "--fps",
-        "10",
+        &fps_arg,
         "--size",
-        "640x400",
+        &size_arg,
     ]);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let ((w, h), frames) = decode(&gif);
+    let opts = AnimationOptions {
+        fps,
+        speed: 1.0,
+        size,
+        view: None,
+    };
+    let runs = motions(&run, &[]).unwrap();
+    let (layout, times) = (Layout::new(&runs, &opts), frame_times(&runs, &opts));
+    (run, decode(&gif), layout, times)
+}
+
+#[test]
+fn frames_count_size_and_the_servo_marker_on_the_path() {
+    let dir = temp("marker");
+    let (_, ((w, h), frames), layout, times) =
+        animated(&dir, "trajectories/three_bar.toml", 10.0, (640, 400));
     assert_eq!((w, h), (640, 400));
     // 2.5 s at 10 frames per second.
     let expected = 2.5 * 10.0;
@@ -114,15 +133,6 @@ fn frames_count_size_and_the_servo_marker_on_the_path() {
         "{} frames for {expected}",
         frames.len()
     );
-    let opts = AnimationOptions {
-        fps: 10.0,
-        speed: 1.0,
-        size: (640, 400),
-        view: None,
-    };
-    let runs = motions(&run, &[]).unwrap();
-    let layout = Layout::new(&runs, &opts);
-    let times = frame_times(&runs, &opts);
     assert_eq!(times.len(), frames.len());
     for k in [0, 5, 11, 17, frames.len() - 1] {
         let marker = pixels_of(&frames[k], w, MARKER, None);
@@ -148,34 +158,13 @@ fn frames_count_size_and_the_servo_marker_on_the_path() {
 #[test]
 fn a_saturated_bar_is_red_exactly_in_saturated_steps() {
     let dir = temp("saturated");
-    let run = dir.join("run");
-    assert!(
-        servodyn(&[
-            "run",
-            "trajectories/three_bar_limited.toml",
-            "--out",
-            s(&run),
-            "--quiet"
-        ])
-        .status
-        .success()
+    let (run, ((w, _), frames), layout, times) = animated(
+        &dir,
+        "trajectories/three_bar_limited.toml",
+        25.0,
+        (500, 440),
     );
-    let gif = dir.join("run.gif");
-    assert!(
-        servodyn(&["animate", s(&run), "--out", s(&gif), "--quiet"])
-            .status
-            .success()
-    );
-    let ((w, _), frames) = decode(&gif);
-    let opts = AnimationOptions {
-        fps: 25.0,
-        speed: 1.0,
-        size: (500, 440),
-        view: None,
-    };
     let runs = motions(&run, &[]).unwrap();
-    let layout = Layout::new(&runs, &opts);
-    let times = frame_times(&runs, &opts);
     // The steps from the files, independently: step n spans [t_n, t_{n+1}] of energy.csv.
     let energy = csv::Reader::from_path(run.join("energy.csv"))
         .unwrap()

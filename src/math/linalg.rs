@@ -80,6 +80,23 @@ impl Sink for Offset<'_> {
     }
 }
 
+/// Writes entry (i, j) of a block to (row + j, col + i) of the inner sink: the block
+/// transposed and shifted.
+pub struct Transposed<'a> {
+    /// The sink written to.
+    pub inner: &'a mut dyn Sink,
+    /// Row offset of the transposed block.
+    pub row: usize,
+    /// Column offset of the transposed block.
+    pub col: usize,
+}
+
+impl Sink for Transposed<'_> {
+    fn add(&mut self, row: usize, col: usize, value: f64) {
+        self.inner.add(self.row + col, self.col + row, value);
+    }
+}
+
 /// The linear solve of one Newton iteration: `A x = b`.
 pub trait LinearSolver {
     /// Factorises `a` and solves `a x = b`; `None` when the matrix is numerically singular.

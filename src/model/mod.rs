@@ -119,6 +119,22 @@ pub trait Input: Send + Sync {
     fn add_force_derivative(&self, _t_mid: f64, _q0: &[f64], _q1: &[f64], _sink: &mut dyn Sink) {}
 }
 
+/// An input shared with its owner (who reads it after the run, as `servodyn track` its
+/// torques' split).
+impl<T: Input + ?Sized> Input for std::sync::Arc<T> {
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+
+    fn add_force(&self, t_mid: f64, q0: &[f64], q1: &[f64], out: &mut [f64]) {
+        (**self).add_force(t_mid, q0, q1, out);
+    }
+
+    fn add_force_derivative(&self, t_mid: f64, q0: &[f64], q1: &[f64], sink: &mut dyn Sink) {
+        (**self).add_force_derivative(t_mid, q0, q1, sink);
+    }
+}
+
 /// The assembled system: constant diagonal mass matrix and all elements.
 #[derive(Default)]
 pub struct System {

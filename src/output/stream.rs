@@ -108,19 +108,19 @@ impl<'a> StreamedTables<'a> {
         names
     }
 
-    /// Writes the states of `part` from entry `new` on (and the steps ending at them), with
-    /// the internal-dynamics series of those states when the tables have its columns.
+    /// Writes the states of `part` from entry `new` on (`fresh`, their copy
+    /// `part.part_from(new)`) and the steps ending at them, with the internal-dynamics series of
+    /// those states when the tables have its columns.
     pub fn add(
         &mut self,
-        part: &Trajectory,
-        new: usize,
+        (part, new): (&Trajectory, usize),
+        fresh: &Trajectory,
         internal: Option<&[Option<(f64, f64)>]>,
     ) -> Result<(), String> {
-        let fresh = part.part_from(new);
         let servos = &self.mech.system.servos;
         let internal = internal.filter(|_| self.with_internal);
-        let states = states_table(self.mech, servos, &fresh, internal);
-        let energy = energy_table(&fresh);
+        let states = states_table(self.mech, servos, fresh, internal);
+        let energy = energy_table(fresh);
         let torques = torques_table(self.mech, &part.part_from(new.saturating_sub(1)));
         let residual = energy
             .header

@@ -27,7 +27,8 @@
 
 use crate::math::anderson::Anderson;
 use crate::math::linalg::{
-    DenseMatrix, FaerDenseLu, LinearSolver, NewtonMatrix, Offset, Sink, SolverKind, newton_matrix,
+    DenseMatrix, FaerDenseLu, LinearSolver, NewtonMatrix, Offset, Sink, SolverKind, Transposed,
+    newton_matrix,
 };
 use crate::math::quadratic::QuadraticBank;
 use crate::model::System;
@@ -500,6 +501,23 @@ impl<'s> BemStepper<'s> {
         }
     }
 
+    /// Whether the iteration stops at the scaled residual `norm` (`previous` that of the
+    /// iteration before, `last_fresh` whether its matrix was fresh) at the level max(1, |q|∞):
+    /// converged below the tolerance, or stagnated at round-off.
+    fn stops(&self, norm: f64, previous: f64, last_fresh: bool, level: f64) -> bool {
+        // Stagnation means round-off only after a step with a fresh matrix: a chord step that
+        // contracts slowly is followed by a full Newton step instead.
+        let stagnated = last_fresh
+            && norm <= self.settings.stagnation_tolerance * level
+            && norm > 0.1 * previous;
+        // A chord iteration converges linearly and stops anywhere below the tolerance; it goes
+        // on to a tenth of it unless it stalls there at round-off.
+        let tolerance = self.settings.tolerance * level;
+        let floor = (0.1 * self.settings.tolerance).max(2.0 * f64::EPSILON) * level;
+        let converged = norm <= tolerance && (last_fresh || norm <= floor || norm > 0.1 * previous);
+        converged || stagnated
+    }
+
     /// Newton's method on the step equations from the guesses for q_{n+1}, λ̄ and μ.
     pub fn newton_step(
         &mut self,
@@ -516,12 +534,8 @@ impl<'s> BemStepper<'s> {
             .copied()
             .collect();
         let scale = |x: &[f64]| x[..n].iter().fold(1.0_f64, |m, v| m.max(v.abs()));
-        let fail = |iterations, residual, reason: &str| StepError {
-            step: start.step,
-            time: start.t + start.dt,
-            iterations,
-            residual,
-            reason: reason.to_string(),
+        let fail = |iterations, residual, reason: &str| {
+            StepError::at(start, iterations, residual, reason.to_string())
         };
         if self.servo_rows != self.system.actuators.len() {
             return Err(fail(
@@ -559,18 +573,7 @@ impl<'s> BemStepper<'s> {
                 return Err(fail(iteration, norm, "non-finite residual"));
             }
             let level = scale(&x);
-            // Stagnation means round-off only after a step with a fresh matrix: a chord step
-            // that contracts slowly is followed by a full Newton step instead.
-            let stagnated = last_fresh
-                && norm <= self.settings.stagnation_tolerance * level
-                && norm > 0.1 * previous;
-            // A chord iteration converges linearly and stops anywhere below the tolerance;
-            // it goes on to a tenth of it unless it stalls there at round-off.
-            let tolerance = self.settings.tolerance * level;
-            let floor = (0.1 * self.settings.tolerance).max(2.0 * f64::EPSILON) * level;
-            let converged =
-                norm <= tolerance && (last_fresh || norm <= floor || norm > 0.1 * previous);
-            if converged || stagnated {
+            if self.stops(norm, previous, last_fresh, level) {
                 return Ok(StepSolution::from_unknowns(
                     start,
                     &x,
@@ -623,19 +626,6 @@ impl<'s> BemStepper<'s> {
             norm = nt;
         }
         Err(fail(self.settings.max_iterations, norm, "no convergence"))
-    }
-}
-
-/// Writes entry (i, j) of a block to (col + j, row + i) of the inner sink.
-struct Transposed<'a> {
-    inner: &'a mut dyn Sink,
-    row: usize,
-    col: usize,
-}
-
-impl Sink for Transposed<'_> {
-    fn add(&mut self, row: usize, col: usize, value: f64) {
-        self.inner.add(self.row + col, self.col + row, value);
     }
 }
 

@@ -277,16 +277,6 @@ pub fn simulate_streamed(
         true
     };
     for n in 0..grid.steps {
-        let stopped = |traj: Trajectory, step: usize, reason: &str| RunError {
-            error: StepError {
-                step,
-                time: grid.time(n + 1),
-                iterations: 0,
-                residual: f64::NAN,
-                reason: reason.into(),
-            },
-            partial: Box::new(traj),
-        };
         if let Err(error) = advance(system, &mut stepper, &mut traj, grid, n) {
             hand_on(&mut traj, &mut handed, usize::MAX);
             return Err(RunError {
@@ -295,32 +285,34 @@ pub fn simulate_streamed(
             });
         }
         after_step(n + 1);
+        let at = (n + 2, grid.time(n + 1));
         if traj.len() >= PART_STATES + KEPT_STATES && !hand_on(&mut traj, &mut handed, KEPT_STATES)
         {
-            return Err(stopped(traj, n + 2, SINK_STOPPED));
+            return Err(stopped(traj, at, SINK_STOPPED));
         }
         if stop() && n + 1 < grid.steps {
             if !hand_on(&mut traj, &mut handed, usize::MAX) {
-                return Err(stopped(traj, n + 2, SINK_STOPPED));
+                return Err(stopped(traj, at, SINK_STOPPED));
             }
-            return Err(stopped(traj, n + 2, INTERRUPTED));
+            return Err(stopped(traj, at, INTERRUPTED));
         }
     }
     if !hand_on(&mut traj, &mut handed, usize::MAX) {
-        return Err(stopped_at_end(traj, grid));
+        let at = (grid.steps, grid.time(grid.steps));
+        return Err(stopped(traj, at, SINK_STOPPED));
     }
     Ok(traj)
 }
 
-/// The failure of a run whose sink refused its last part.
-fn stopped_at_end(traj: Trajectory, grid: TimeGrid) -> RunError {
+/// A run stopped for `reason` before step `step` (at time `time`), not by its Newton method.
+fn stopped(traj: Trajectory, (step, time): (usize, f64), reason: &str) -> RunError {
     RunError {
         error: StepError {
-            step: grid.steps,
-            time: grid.time(grid.steps),
+            step,
+            time,
             iterations: 0,
             residual: f64::NAN,
-            reason: SINK_STOPPED.into(),
+            reason: reason.into(),
         },
         partial: Box::new(traj),
     }

@@ -94,6 +94,15 @@ impl Completed {
         &self,
         internal: Option<&[Option<(f64, f64)>]>,
     ) -> Result<Vec<(String, Vec<u8>)>, Failure> {
+        self.files_labelled(internal, None)
+    }
+
+    /// [`Completed::files`] with the setting's `label` of a comparison in `geometry.toml`.
+    pub fn files_labelled(
+        &self,
+        internal: Option<&[Option<(f64, f64)>]>,
+        label: Option<&str>,
+    ) -> Result<Vec<(String, Vec<u8>)>, Failure> {
         let m = &self.scenario.mechanism;
         let every = self.scenario.spec.output.every.unwrap_or(1);
         let states = decimate_states(
@@ -111,7 +120,7 @@ impl Completed {
             tables.push(("torques.csv", torques_table(m, &self.trajectory)));
         }
         let mut files = render(tables)?;
-        files.push(geometry_file(m, None));
+        files.push(geometry_file(m, label));
         Ok(files)
     }
 }

@@ -38,21 +38,18 @@ struct Recorder<'a> {
 impl Sink for Recorder<'_> {
     fn take(&mut self, part: &Trajectory, new: usize) -> bool {
         let s = self.scenario;
-        let series = self.internal.as_ref().map(|_| {
-            along_run(
-                &s.mechanism.system,
-                &part.part_from(new),
-                s.grid.dt,
-                s.newton,
-            )
-        });
+        let fresh = part.part_from(new);
+        let series = self
+            .internal
+            .as_ref()
+            .map(|_| along_run(&s.mechanism.system, &fresh, s.grid.dt, s.newton));
         if let (Some(stats), Some(series)) = (&mut self.internal, &series) {
             for (x, e) in series.iter().zip(&part.energy[new..]) {
                 stats.add(*x, e.t);
             }
         }
         self.summary.add(part, new);
-        match self.tables.add(part, new, series.as_deref()) {
+        match self.tables.add((part, new), &fresh, series.as_deref()) {
             Ok(()) => true,
             Err(e) => {
                 self.error = Some(e);

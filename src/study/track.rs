@@ -228,29 +228,6 @@ pub fn law(
     }
 }
 
-/// The output-space drive shared between the plant's inputs and the run's tables.
-struct Shared(std::sync::Arc<OutputTracking>);
-
-impl crate::model::Input for Shared {
-    fn name(&self) -> &str {
-        self.0.name()
-    }
-
-    fn add_force(&self, t_mid: f64, q0: &[f64], q1: &[f64], out: &mut [f64]) {
-        self.0.add_force(t_mid, q0, q1, out);
-    }
-
-    fn add_force_derivative(
-        &self,
-        t_mid: f64,
-        q0: &[f64],
-        q1: &[f64],
-        sink: &mut dyn crate::math::linalg::Sink,
-    ) {
-        self.0.add_force_derivative(t_mid, q0, q1, sink);
-    }
-}
-
 /// A tracked run.
 pub struct Tracked {
     /// The plant's run.
@@ -313,7 +290,7 @@ pub fn track(
                 gains,
                 actuators.iter().map(|a| a.limit).collect(),
             ));
-            m.system.inputs.push(Box::new(Shared(drive.clone())));
+            m.system.inputs.push(Box::new(drive.clone()));
             output = Some(drive);
         }
     }

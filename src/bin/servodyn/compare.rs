@@ -124,15 +124,6 @@ fn run_all(settings: &[Setting], scenarios: Vec<Scenario>, quiet: bool) -> Vec<O
     outcomes
 }
 
-/// The setting's label in its `geometry.toml` (for `servodyn animate` of the comparison).
-pub fn label_geometry(files: &mut Vec<(String, Vec<u8>)>, done: &Completed, label: &str) {
-    files.retain(|f| f.0 != servodyn::study::GEOMETRY);
-    files.push(servodyn::study::geometry_file(
-        &done.scenario.mechanism,
-        Some(label),
-    ));
-}
-
 /// A setting's status in the summary: `ok`, or where it failed.
 fn status((_, done, failure): &Outcome) -> String {
     match failure {
@@ -156,8 +147,7 @@ fn write_outcomes(
     let statuses: Vec<String> = outcomes.iter().map(status).collect();
     let mut runs = Vec::new();
     for (s, (label, done, failure)) in settings.iter().zip(outcomes) {
-        let mut files = done.files(done.internal_dynamics().as_deref())?;
-        label_geometry(&mut files, &done, &label);
+        let mut files = done.files_labelled(done.internal_dynamics().as_deref(), Some(&label))?;
         if let Some(msg) = &failure {
             let text = format!("partial results: the run stopped early\n{msg}\n");
             files.push(("PARTIAL.txt".to_string(), text.into_bytes()));

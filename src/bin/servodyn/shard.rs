@@ -75,8 +75,7 @@ fn run_setting(out: &Path, name: &str, s: &Setting, scenario: Scenario) -> Resul
     let staged =
         Staged::begin(&out.join(&s.dir), true).map_err(|e| Failure::Output(e.to_string()))?;
     let (done, failure) = run_observed(scenario, &mut |_| {});
-    let mut files = done.files(done.internal_dynamics().as_deref())?;
-    crate::compare::label_geometry(&mut files, &done, &s.label);
+    let mut files = done.files_labelled(done.internal_dynamics().as_deref(), Some(&s.label))?;
     let status = match &failure {
         None => "ok".to_string(),
         Some(msg) => {

@@ -92,6 +92,8 @@ pub struct Pair {
     x: Option<f64>,
     open: (Tracked, Scenario),
     closed: (Tracked, Scenario),
+    /// The summaries of the open-loop and the closed-loop run (for the table and the figure).
+    summaries: [TrackSummary; 2],
 }
 
 /// The comparison's summary rows: per plant and mode the deviations, feedback shares and
@@ -99,8 +101,8 @@ pub struct Pair {
 fn records(pairs: &[Pair]) -> Vec<SummaryRecord> {
     let mut out = Vec::new();
     for p in pairs {
-        for (mode, (t, plant)) in [("open loop", &p.open), ("feedback", &p.closed)] {
-            let s: TrackSummary = t.summary(plant);
+        let modes = [("open loop", &p.open), ("feedback", &p.closed)];
+        for ((mode, (t, plant)), s) in modes.into_iter().zip(&p.summaries) {
             let mut values = Vec::new();
             for (name, [peak, rms]) in &s.servo_deviation {
                 values.push((format!("{name} peak |y − s|"), *peak));
@@ -158,12 +160,8 @@ pub fn deviation_figure(
                         .iter()
                         .enumerate()
                         .map(|(k, p)| {
-                            let (t, plant) = if label == "open loop" {
-                                &p.open
-                            } else {
-                                &p.closed
-                            };
-                            (x(k, p), t.summary(plant).servo_deviation[j].1[0])
+                            let s = &p.summaries[usize::from(label != "open loop")];
+                            (x(k, p), s.servo_deviation[j].1[0])
                         })
                         .collect(),
                     color,
@@ -205,12 +203,14 @@ pub fn run_pairs(
         .map(|p| {
             let open = tracked((p.model)()?, reference, true, &*p.model)?;
             let closed = tracked(p.plant, reference, false, &*p.model)?;
+            let summaries = [open.0.summary(&open.1), closed.0.summary(&closed.1)];
             Ok(Pair {
                 label: p.label,
                 dir: p.dir,
                 x: p.x,
                 open,
                 closed,
+                summaries,
             })
         })
         .collect()

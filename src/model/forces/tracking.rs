@@ -92,14 +92,23 @@ pub fn load_response(
     q: &[f64],
     coordinates: &[usize],
 ) -> Option<crate::math::linalg::DenseMatrix> {
-    use crate::math::linalg::{DenseMatrix, FaerDenseLu, LinearSolver};
+    use crate::math::linalg::{DenseMatrix, FaerDenseLu, LinearSolver, Transposed};
     let (n, m) = (sys.dim(), sys.constraint_count());
     let mut a = DenseMatrix::zeros(n + m, n + m);
     for (i, &mass) in sys.mass.iter().enumerate() {
         a.add(i, i, mass);
     }
     sys.add_jacobian(q, n, 0, &mut a);
-    sys.add_jacobian(q, n, 0, &mut Transposed(&mut a));
+    sys.add_jacobian(
+        q,
+        0,
+        0,
+        &mut Transposed {
+            inner: &mut a,
+            row: 0,
+            col: n,
+        },
+    );
     let mut b = DenseMatrix::zeros(n + m, coordinates.len());
     for (j, &c) in coordinates.iter().enumerate() {
         b.add(c, j, 1.0);
@@ -112,15 +121,6 @@ pub fn load_response(
         }
     }
     Some(out)
-}
-
-/// A sink that adds the transpose.
-struct Transposed<'a>(&'a mut crate::math::linalg::DenseMatrix);
-
-impl Sink for Transposed<'_> {
-    fn add(&mut self, row: usize, col: usize, value: f64) {
-        self.0.add(col, row, value);
-    }
 }
 
 /// Output-space tracking: the reference run's torques plus a PD law on the servo outputs'
