@@ -58,12 +58,10 @@ pub struct BenchRow {
     pub solver: String,
 }
 
-fn solver_name(kind: SolverKind, unknowns: usize) -> &'static str {
+fn solver_name(kind: SolverKind) -> &'static str {
     match kind {
         SolverKind::Dense => "dense",
-        SolverKind::Sparse => "sparse",
-        SolverKind::Auto if unknowns > crate::math::linalg::DENSE_LIMIT => "sparse",
-        SolverKind::Auto => "dense",
+        SolverKind::Sparse | SolverKind::Auto => "sparse",
     }
 }
 
@@ -106,7 +104,7 @@ pub fn time_scenario(
         micros_per_step: best * 1e6 / scn.grid.steps as f64,
         iterations_per_step: iterations,
         factorisations_per_step: factorisations,
-        solver: solver_name(kind, unknowns).to_string(),
+        solver: solver_name(kind).to_string(),
     })
 }
 

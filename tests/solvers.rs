@@ -1,20 +1,36 @@
 //! The dense and the sparse factorisation give the same trajectories on every shipped
-//! scenario, and the sparse path (with its reused chord factorisations) keeps the energy
-//! balance of a long chain at round-off.
+//! scenario, the default path (sparse refactorisations on fixed pivots, chord matrices kept
+//! across steps on large systems, the adaptive guess) keeps the trajectories of the previous
+//! default (the dense LU with full Newton steps and the positions' polynomial as the guess)
+//! over their full horizon, and the sparse path keeps the energy balance of a long chain at
+//! round-off.
 
 mod common;
 
 use common::*;
 use servodyn::bench::chain_scenario;
 use servodyn::math::linalg::SolverKind;
+use servodyn::scheme::bem::{Guess, NewtonSettings};
 use servodyn::scheme::simulate::{Trajectory, simulate};
 
-/// The full run of a shipped scenario with the given factorisation; with `kick`, every
-/// initial velocity is changed by one unit in the last place.
+/// The full run of a shipped scenario with the given factorisation and the previous default
+/// guess; with `kick`, every initial velocity is changed by one unit in the last place.
 fn with_solver(name: &str, kind: SolverKind, reuse: bool, kick: bool) -> Trajectory {
+    with_settings(
+        name,
+        |n| {
+            n.solver = kind;
+            n.reuse_across_steps = reuse;
+            n.guess = Guess::Positions;
+        },
+        kick,
+    )
+}
+
+/// The full run of a shipped scenario with its Newton settings changed by `set`.
+fn with_settings(name: &str, set: impl Fn(&mut NewtonSettings), kick: bool) -> Trajectory {
     let mut s = shipped(name, &[]);
-    s.newton.solver = kind;
-    s.newton.reuse_across_steps = reuse;
+    set(&mut s.newton);
     let m = &s.mechanism;
     let (mut q0, mut v0) = (m.q0.clone(), m.v0.clone());
     if kick {
@@ -82,6 +98,30 @@ fn dense_and_sparse_agree_on_every_shipped_scenario() {
         assert!(
             dt <= (1e-9 * tscale).max(10.0 * tulp),
             "{name}: torques differ by {dt} (one-ulp sensitivity {tulp})"
+        );
+        // The default path against the previous default over the full horizon, and its
+        // energy balance at round-off.
+        let new = with_settings(name, |_| {}, false);
+        let dn = max_gap(&d.q, &new.q);
+        let (e, rn, rd) = (
+            d.energy_scale(),
+            new.max_abs_residual(),
+            d.max_abs_residual(),
+        );
+        eprintln!(
+            "{name}: default path max |Δq| / max |q| = {:.1e}, max |R_n| / E = {:.1e} \
+             (previous default {:.1e})",
+            dn / scale,
+            rn / e,
+            rd / e
+        );
+        assert!(
+            dn <= (1e-12 * scale).max(5.0 * ulp),
+            "{name}: the default path changes the states by {dn} (one-ulp sensitivity {ulp})"
+        );
+        assert!(
+            rn <= (1e-13 * e).max(10.0 * rd),
+            "{name}: energy residual {rn} against {rd} on the previous default"
         );
         // Reusing factorisations across steps converges to the same tolerance, so the runs
         // differ by what the tolerance leaves free at every step, amplified by the dynamics:

@@ -177,12 +177,15 @@ impl Sink for Triplets {
 /// Which factorisation the Newton iteration uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum SolverKind {
-    /// Dense below [`DENSE_LIMIT`] unknowns, sparse above.
+    /// The sparse factorisation (the default; `auto` is kept as the scenario files' name of
+    /// the default).
     #[default]
     Auto,
     /// An in-place dense partial-pivoting LU, full Newton steps.
     Dense,
-    /// faer's sparse LU on a fixed pattern, factorisations reused as chord matrices.
+    /// A sparse LU on a fixed pattern: pivots chosen by faer's partial pivoting, refactorised
+    /// on them ([`crate::math::sparse_lu::StaticLu`]), kept across steps as chord matrices
+    /// above [`CHORD_LIMIT`] unknowns.
     Sparse,
 }
 
@@ -217,12 +220,13 @@ impl SolverKind {
     }
 }
 
-/// Up to this many unknowns `auto` uses the dense LU with full Newton steps; above, the sparse
-/// LU whose factorisation is reused as a chord matrix across iterations and steps. From
-/// `servodyn bench`: the sparse path wins from about 60 unknowns on (chain N = 10, 130
-/// unknowns: 23 µs against 42 µs per step); below, both take 7-15 µs per step, and full
-/// Newton keeps the iteration count of small servo problems at 1-2.
-pub const DENSE_LIMIT: usize = 60;
+/// Up to this many unknowns the sparse Newton matrix is factorised afresh at the first
+/// iteration of every step (full Newton: one iteration per step on the chain); above, its
+/// factorisation is kept across steps as a chord matrix while it contracts the residual
+/// tenfold per iteration. From the instruction counts of `servodyn bench` (valgrind): the chain
+/// N = 3 (39 unknowns) costs 114k instructions per step afresh against 122k as a chord, the
+/// chain N = 10 (130 unknowns) 383k afresh against 313k.
+pub const CHORD_LIMIT: usize = 60;
 
 /// The Newton matrix of a step: assembled through a [`Sink`], factorised, solved.
 pub trait NewtonMatrix {
@@ -241,12 +245,7 @@ pub trait NewtonMatrix {
 
 /// A Newton matrix of `n` unknowns with the factorisation `kind`.
 pub fn newton_matrix(n: usize, kind: SolverKind) -> Box<dyn NewtonMatrix> {
-    let sparse = match kind {
-        SolverKind::Auto => n > DENSE_LIMIT,
-        SolverKind::Dense => false,
-        SolverKind::Sparse => true,
-    };
-    if sparse {
+    if kind != SolverKind::Dense {
         Box::new(SparseNewton::new(n))
     } else {
         Box::new(DenseNewton::new(n))
@@ -356,58 +355,65 @@ impl NewtonMatrix for DenseNewton {
     }
 }
 
-/// Index type of the sparse factors.
-type Ix = u32;
+use super::sparse_lu::{Ix, StaticLu};
 
 /// Sparse storage in one fixed pattern: the fill-reducing column ordering is computed once
-/// from the first assembly, and every later assembly only refactors numerically (faer's
-/// simplicial left-looking LU with partial pivoting, its storage kept between
-/// factorisations).
+/// from the first assembly and the row pivots by faer's simplicial left-looking LU with partial
+/// pivoting; later assemblies are refactorised on those pivots ([`StaticLu`]) and pivoted
+/// afresh only when a pivot has become small.
 pub struct SparseNewton {
     n: usize,
     entries: Triplets,
     pattern: Option<SparsePattern>,
-    /// The numeric factors and row interchanges, kept so that their storage is reused.
+    /// faer's factors of the last pivoting factorisation (their storage kept).
     lu: faer::sparse::linalg::lu::simplicial::SimplicialLu<Ix, f64>,
-    /// The row interchanges: arrays while a factorisation writes them (and after one that
-    /// failed), a validated permutation for the solves of a valid factorisation (validating
-    /// both arrays at every solve cost 3% of the N = 1000 chain).
-    rows: RowPerm,
-}
-
-enum RowPerm {
-    Arrays(Vec<Ix>, Vec<Ix>),
-    Checked(faer::perm::Perm<Ix>),
-}
-
-impl Default for RowPerm {
-    fn default() -> Self {
-        RowPerm::Arrays(Vec::new(), Vec::new())
-    }
-}
-
-impl RowPerm {
-    fn into_arrays(self) -> (Vec<Ix>, Vec<Ix>) {
-        match self {
-            RowPerm::Arrays(forward, inverse) => (forward, inverse),
-            RowPerm::Checked(p) => {
-                let (forward, inverse) = p.into_arrays();
-                (forward.into_vec(), inverse.into_vec())
-            }
-        }
-    }
+    /// The row interchanges of the pivoting factorisation (work arrays).
+    rows: (Vec<Ix>, Vec<Ix>),
+    /// The factors the solves use, valid when `factored`.
+    factors: Option<StaticLu>,
+    factored: bool,
+    /// Factorisations with partial pivoting so far (the others were refactorisations).
+    pivotings: usize,
 }
 
 struct SparsePattern {
+    /// The assembled entries' rows and columns, to check in debug builds that every assembly
+    /// emits the same entries in the same order.
+    #[cfg(debug_assertions)]
     rows: Vec<usize>,
+    #[cfg(debug_assertions)]
     cols: Vec<usize>,
     structure: faer::sparse::SymbolicSparseColMat<Ix>,
     /// Position of each assembled entry among the values of `structure` (duplicates add).
     slots: Vec<usize>,
     values: Vec<f64>,
     col_perm: faer::perm::Perm<Ix>,
-    /// Work space of the numeric factorisation and of the solves.
+    /// Work space of the pivoting factorisation.
     work: faer::dyn_stack::MemBuffer,
+}
+
+/// Adds each assembled entry at its slot among the pattern's values.
+struct Slots<'a> {
+    slots: &'a [usize],
+    values: &'a mut [f64],
+    next: usize,
+    #[cfg(debug_assertions)]
+    entries: (&'a [usize], &'a [usize]),
+}
+
+impl Sink for Slots<'_> {
+    fn add(&mut self, row: usize, col: usize, value: f64) {
+        if let Some(&slot) = self.slots.get(self.next) {
+            #[cfg(debug_assertions)]
+            debug_assert_eq!(
+                (self.entries.0[self.next], self.entries.1[self.next]),
+                (row, col)
+            );
+            let _ = (row, col);
+            self.values[slot] += value;
+        }
+        self.next += 1;
+    }
 }
 
 impl SparseNewton {
@@ -418,8 +424,17 @@ impl SparseNewton {
             entries: Triplets::default(),
             pattern: None,
             lu: faer::sparse::linalg::lu::simplicial::SimplicialLu::new(),
-            rows: RowPerm::Arrays(vec![0; n], vec![0; n]),
+            rows: (vec![0; n], vec![0; n]),
+            factors: None,
+            factored: false,
+            pivotings: 0,
         }
+    }
+
+    /// How many factorisations chose their pivots (partial pivoting); the others were
+    /// refactorisations on kept pivots.
+    pub fn pivotings(&self) -> usize {
+        self.pivotings
     }
 
     fn build_pattern(&self) -> Option<SparsePattern> {
@@ -471,7 +486,9 @@ impl SparseNewton {
         );
         let work = MemBuffer::try_new(req).ok()?;
         Some(SparsePattern {
+            #[cfg(debug_assertions)]
             rows: self.entries.rows.clone(),
+            #[cfg(debug_assertions)]
             cols: self.entries.cols.clone(),
             values: vec![0.0; nnz],
             structure,
@@ -486,70 +503,89 @@ impl SparseNewton {
     }
 }
 
-impl NewtonMatrix for SparseNewton {
-    fn factor(&mut self, fill: &mut dyn FnMut(&mut dyn Sink)) -> bool {
+impl SparseNewton {
+    /// Assembles into the pattern's values: through the kept slots when the pattern is known
+    /// (the elements emit the same entries in the same order at every assembly), otherwise
+    /// (or when the count of entries differs) through triplets and a new pattern.
+    fn assemble(&mut self, fill: &mut dyn FnMut(&mut dyn Sink)) -> bool {
+        if let Some(p) = self.pattern.as_mut() {
+            p.values.fill(0.0);
+            let mut sink = Slots {
+                slots: &p.slots,
+                values: &mut p.values,
+                next: 0,
+                #[cfg(debug_assertions)]
+                entries: (&p.rows, &p.cols),
+            };
+            fill(&mut sink);
+            if sink.next == p.slots.len() {
+                return true;
+            }
+        }
         self.entries.clear();
         fill(&mut self.entries);
-        // The elements emit the same entries in the same order at every assembly (a property
-        // of the assembly, checked in full in debug builds); a different count rebuilds.
-        let same = self.pattern.as_ref().is_some_and(|p| {
-            debug_assert!(
-                p.rows.len() != self.entries.rows.len()
-                    || (p.rows == self.entries.rows && p.cols == self.entries.cols)
-            );
-            p.rows.len() == self.entries.rows.len()
-        });
-        if !same {
-            self.pattern = self.build_pattern();
-        }
-        // The old factorisation is gone from here on: its interchanges become work arrays.
-        let (mut forward, mut inverse) = std::mem::take(&mut self.rows).into_arrays();
-        let factored = self.pattern.as_mut().is_some_and(|p| {
-            p.values.fill(0.0);
-            for (&slot, &v) in p.slots.iter().zip(&self.entries.vals) {
-                p.values[slot] += v;
-            }
-            let a = faer::sparse::SparseColMatRef::new(p.structure.as_ref(), &p.values);
-            faer::sparse::linalg::lu::simplicial::factorize_simplicial_numeric_lu(
-                &mut forward,
-                &mut inverse,
-                &mut self.lu,
-                a,
-                p.col_perm.as_ref(),
-                faer::dyn_stack::MemStack::new(&mut p.work),
-            )
-            .is_ok()
-        });
-        self.rows = if factored {
-            RowPerm::Checked(faer::perm::Perm::new_checked(
-                forward.into_boxed_slice(),
-                inverse.into_boxed_slice(),
-                self.n,
-            ))
-        } else {
-            RowPerm::Arrays(forward, inverse)
+        self.pattern = self.build_pattern();
+        self.factors = None;
+        let Some(p) = self.pattern.as_mut() else {
+            return false;
         };
-        factored
+        p.values.fill(0.0);
+        for (&slot, &v) in p.slots.iter().zip(&self.entries.vals) {
+            p.values[slot] += v;
+        }
+        true
+    }
+
+    /// Factorises the assembled values with partial pivoting (faer) and takes the pivots
+    /// and patterns for the refactorisations.
+    fn pivot(&mut self) -> bool {
+        let Some(p) = self.pattern.as_mut() else {
+            return false;
+        };
+        self.pivotings += 1;
+        let (forward, inverse) = &mut self.rows;
+        let a = faer::sparse::SparseColMatRef::new(p.structure.as_ref(), &p.values);
+        let ok = faer::sparse::linalg::lu::simplicial::factorize_simplicial_numeric_lu(
+            forward,
+            inverse,
+            &mut self.lu,
+            a,
+            p.col_perm.as_ref(),
+            faer::dyn_stack::MemStack::new(&mut p.work),
+        )
+        .is_ok();
+        let pattern = (p.structure.col_ptr(), p.structure.row_idx());
+        self.factors = if ok {
+            StaticLu::from_faer(&self.lu, inverse, p.col_perm.arrays().0, pattern)
+        } else {
+            None
+        };
+        ok
+    }
+}
+
+impl NewtonMatrix for SparseNewton {
+    fn factor(&mut self, fill: &mut dyn FnMut(&mut dyn Sink)) -> bool {
+        self.factored = false;
+        if !self.assemble(fill) {
+            return false;
+        }
+        let p = self.pattern.as_ref().expect("assembled");
+        let refactored = self.factors.as_mut().is_some_and(|f| f.refactor(&p.values));
+        self.factored = refactored || (self.pivot() && self.factors.is_some());
+        self.factored
     }
 
     fn solve(&mut self, b: &[f64]) -> Option<Vec<f64>> {
-        let RowPerm::Checked(rows) = &self.rows else {
+        if !self.factored {
             return None;
-        };
-        let p = self.pattern.as_mut()?;
+        }
         let mut out = b.to_vec();
-        self.lu.solve_in_place_with_conj(
-            rows.as_ref(),
-            p.col_perm.as_ref(),
-            faer::Conj::No,
-            faer::MatMut::from_column_major_slice_mut(&mut out, b.len(), 1),
-            faer::Par::Seq,
-            faer::dyn_stack::MemStack::new(&mut p.work),
-        );
+        self.factors.as_mut()?.solve_in_place(&mut out);
         out.iter().all(|v| v.is_finite()).then_some(out)
     }
 
     fn reuse_across_steps(&self) -> bool {
-        true
+        self.n > CHORD_LIMIT
     }
 }

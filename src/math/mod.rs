@@ -6,6 +6,7 @@ pub mod anderson;
 pub mod boxqp;
 pub mod linalg;
 pub mod quadratic;
+pub mod sparse_lu;
 pub mod spline;
 
 /// A number for messages: its shortest round-trip digits (at most 17 significant), with an

@@ -45,9 +45,26 @@ pub struct NewtonSettings {
     pub max_iterations: usize,
     /// Dense or sparse factorisation of the Newton matrix.
     pub solver: SolverKind,
-    /// Keep a factorisation from one step to the next as the chord matrix (where the
-    /// factorisation is expensive, i.e. on the sparse path).
+    /// Keep a factorisation from one step to the next as the chord matrix (on the sparse
+    /// path above [`crate::math::linalg::CHORD_LIMIT`] unknowns).
     pub reuse_across_steps: bool,
+    /// How q_{n+1} is guessed ([`crate::scheme::predictor`]).
+    pub guess: Guess,
+}
+
+/// The initial guess of q_{n+1}.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Guess {
+    /// [`Guess::Adaptive`] where chord matrices are kept across steps (their iterations
+    /// converge linearly, so a better guess saves iterations), [`Guess::Positions`] where
+    /// every step starts with a fresh matrix (Newton's quadratic convergence hardly notices).
+    #[default]
+    Auto,
+    /// The better, in the step before, of the positions' polynomial and the mid-point rule on
+    /// extrapolated velocities.
+    Adaptive,
+    /// The positions' polynomial only (cubic through the last four states).
+    Positions,
 }
 
 impl Default for NewtonSettings {
@@ -58,6 +75,7 @@ impl Default for NewtonSettings {
             max_iterations: 30,
             solver: SolverKind::Auto,
             reuse_across_steps: true,
+            guess: Guess::Auto,
         }
     }
 }
@@ -257,6 +275,12 @@ impl<'s> BemStepper<'s> {
             constraints: system.constraint_count(),
             servo_rows: system.servo_count(),
         }
+    }
+
+    /// Whether factorisations are kept across steps as chord matrices.
+    pub fn reuses_across_steps(&self) -> bool {
+        self.settings.reuse_across_steps
+            && self.newton.as_ref().is_some_and(|n| n.reuse_across_steps())
     }
 
     /// Number of unknowns [q_{n+1}, λ̄, μ].
@@ -551,14 +575,11 @@ impl<'s> BemStepper<'s> {
         let mut previous = f64::INFINITY;
         // The factorisation of the previous step serves as the chord matrix of the first
         // iteration: between steps the matrix changes by O(Δt).
-        let reuse = self.settings.reuse_across_steps
-            && self.newton.as_ref().is_some_and(|n| n.reuse_across_steps());
-        // Where factorisations are worth keeping across steps, one costs ten or more
-        // iterations (chain N = 1000: 7 ms against 0.2 ms for a residual and 0.25 ms for a
-        // solve), and a chord iteration that halves the residual is cheaper than a fresh
-        // matrix; elsewhere (the dense path: about one residual) a tenfold contraction is
-        // asked for.
-        let chord_contraction = if reuse { 0.5 } else { 0.1 };
+        let reuse = self.reuses_across_steps();
+        // A chord iteration must contract the residual tenfold, or the matrix is assembled
+        // and factorised afresh (the sparse refactorisation on fixed pivots costs about three
+        // solves, so a slower chord is not worth keeping).
+        let chord_contraction = 0.1;
         let mut factored = reuse && self.factored_dt == Some(start.dt);
         let mut factorisations = 0usize;
         let mut last_fresh = false;

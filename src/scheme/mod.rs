@@ -5,6 +5,7 @@
 pub mod bem;
 pub mod envelope;
 pub mod limited;
+pub mod predictor;
 pub mod redundant;
 pub mod simulate;
 pub mod start;

@@ -8,6 +8,7 @@
 
 use crate::model::System;
 use crate::scheme::bem::{BemStepper, NewtonSettings, StepError, StepStart};
+use crate::scheme::predictor::{Predictor, extrapolate};
 
 /// Time grid of a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -170,21 +171,6 @@ pub struct RunError {
     pub partial: Box<Trajectory>,
 }
 
-/// The next entry of `history` (oldest first, one to four entries) by the polynomial through
-/// them: constant, linear, quadratic or cubic extrapolation.
-fn extrapolate(history: &[Vec<f64>]) -> Vec<f64> {
-    let weights: &[f64] = match history.len() {
-        1 => &[1.0],
-        2 => &[-1.0, 2.0],
-        3 => &[1.0, -3.0, 3.0],
-        _ => &[-1.0, 4.0, -6.0, 4.0],
-    };
-    let history = &history[history.len() - weights.len()..];
-    (0..history[0].len())
-        .map(|i| weights.iter().zip(history).map(|(w, h)| w * h[i]).sum())
-        .collect()
-}
-
 fn max_abs(x: &[f64]) -> f64 {
     x.iter().fold(0.0, |m, v| m.max(v.abs()))
 }
@@ -261,6 +247,7 @@ pub fn simulate_streamed(
     mut sink: Option<&mut dyn Sink>,
 ) -> Result<Trajectory, RunError> {
     let mut stepper = BemStepper::new(system, settings);
+    let mut predictor = Predictor::new(settings.guess, stepper.reuses_across_steps());
     let mut traj = initial_state(system, q0, v0, grid.start);
     // Entries of `traj` already handed to the sink.
     let mut handed = 0;
@@ -277,7 +264,7 @@ pub fn simulate_streamed(
         true
     };
     for n in 0..grid.steps {
-        if let Err(error) = advance(system, &mut stepper, &mut traj, grid, n) {
+        if let Err(error) = advance(system, (&mut stepper, &mut predictor), &mut traj, grid, n) {
             hand_on(&mut traj, &mut handed, usize::MAX);
             return Err(RunError {
                 error,
@@ -340,7 +327,7 @@ fn initial_state(system: &System, q0: Vec<f64>, v0: Vec<f64>, t0: f64) -> Trajec
 /// Step n of the run (from state n, the last of `traj`, to state n + 1, appended).
 fn advance(
     system: &System,
-    stepper: &mut BemStepper,
+    (stepper, predictor): (&mut BemStepper, &mut Predictor),
     traj: &mut Trajectory,
     grid: TimeGrid,
     n: usize,
@@ -354,15 +341,13 @@ fn advance(
         q: q0,
         v: v0,
     };
-    // Extrapolate q_{n+1} cubically from the last four states (quadratically from three,
-    // linearly from two, by Δt v_0 at the start), and λ̄ quadratically from the last three
-    // steps: a better guess saves Newton iterations (the chain N = 3 converges in one
-    // iteration instead of two, the three-bar servo in 1.9 instead of 2.8).
-    let guess: Vec<f64> = if n == 0 {
-        (0..q0.len()).map(|i| q0[i] + grid.dt * v0[i]).collect()
-    } else {
-        extrapolate(&traj.q[k.saturating_sub(3)..=k])
-    };
+    // The better of two extrapolations of q_{n+1} ([`Predictor`]), λ̄ quadratically from the
+    // last three steps and μ held: a better guess saves Newton iterations.
+    let guess = predictor.guess(
+        &traj.q[k.saturating_sub(3)..=k],
+        &traj.v[k.saturating_sub(3)..=k],
+        grid.dt,
+    );
     let mu_guess = traj
         .torques
         .last()
@@ -375,6 +360,7 @@ fn advance(
         traj.lambda[k].clone()
     };
     let solution = stepper.step(&start, &guess, &lambda_guess, &mu_guess)?;
+    predictor.converged(&solution.q);
     let record = energy_step(
         system,
         &start,
