@@ -50,6 +50,15 @@ fn max_gap(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Two runs' states agree when they differ by at most 1e-12 of the largest |q| or, where the
+/// scenario amplifies round-off more, five times what a one-ulp change of the start makes.
+fn assert_states_agree(what: &str, gap: f64, scale: f64, ulp: f64) {
+    assert!(
+        gap <= (1e-12 * scale).max(5.0 * ulp),
+        "{what} changes the states by {gap} (one-ulp sensitivity {ulp})"
+    );
+}
+
 fn max_abs(a: &[Vec<f64>]) -> f64 {
     a.iter().flatten().fold(1.0_f64, |m, x| m.max(x.abs()))
 }
@@ -87,10 +96,7 @@ fn dense_and_sparse_agree_on_every_shipped_scenario() {
             ulp / scale,
             dt / tscale
         );
-        assert!(
-            dq <= (1e-12 * scale).max(5.0 * ulp),
-            "{name}: states differ by {dq} (one-ulp sensitivity {ulp})"
-        );
+        assert_states_agree(&format!("{name}: the sparse path"), dq, scale, ulp);
         // Torques at a limit come from the box QP, polished to about 1e-9 (tests/limits.rs);
         // while a limit holds the path off, the limited steps amplify round-off (the one-ulp
         // start's torques are the yardstick then).
@@ -115,10 +121,7 @@ fn dense_and_sparse_agree_on_every_shipped_scenario() {
             rn / e,
             rd / e
         );
-        assert!(
-            dn <= (1e-12 * scale).max(5.0 * ulp),
-            "{name}: the default path changes the states by {dn} (one-ulp sensitivity {ulp})"
-        );
+        assert_states_agree(&format!("{name}: the default path"), dn, scale, ulp);
         assert!(
             rn <= (1e-13 * e).max(10.0 * rd),
             "{name}: energy residual {rn} against {rd} on the previous default"
