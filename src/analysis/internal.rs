@@ -12,7 +12,7 @@
 
 use nalgebra::DMatrix;
 
-use crate::math::linalg::DenseMatrix;
+use crate::math::linalg::{DenseMatrix, SolverKind};
 use crate::model::System;
 use crate::scheme::bem::{BemStepper, NewtonSettings, StepStart};
 
@@ -122,6 +122,13 @@ pub fn internal_dynamics(
     let (m, k) = (system.constraint_count(), system.actuators.len());
     square(system)?;
     let big = n + m + k;
+    // One step, once per analysed state, whose matrix is then taken densely anyway: the dense
+    // LU costs no pattern, ordering or pivot choice per call (the sparse path would pivot
+    // afresh for every state analysed along a run).
+    let settings = NewtonSettings {
+        solver: SolverKind::Dense,
+        ..settings
+    };
     let mut stepper = BemStepper::new(system, settings);
     let start = StepStart {
         step: 1,
