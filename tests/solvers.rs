@@ -10,7 +10,8 @@ mod common;
 use common::*;
 use servodyn::bench::chain_scenario;
 use servodyn::math::linalg::SolverKind;
-use servodyn::scheme::bem::{Guess, NewtonSettings};
+use servodyn::scheme::bem::NewtonSettings;
+use servodyn::scheme::predictor::Guess;
 use servodyn::scheme::simulate::{Trajectory, simulate};
 
 /// The full run of a shipped scenario with the given factorisation and the previous default

@@ -1,12 +1,14 @@
 //! The seam between assembly and linear algebra.
 //!
 //! Elements write matrix entries through [`Sink`] without knowing the storage; the Newton
-//! iteration solves through [`LinearSolver`] without knowing the factorisation. Today the
-//! storage is dense and the solver is faer's partial-pivoting LU; a sparse pattern and a
-//! symbolic-once factorisation can replace them behind the same two traits.
+//! iteration solves through [`LinearSolver`] (dense, faer's partial-pivoting LU) or through a
+//! [`NewtonMatrix`]: dense storage with an in-place LU, or one sparse pattern pivoted by faer
+//! and refactorised on its pivots ([`crate::math::sparse_lu`]).
 
 use faer::Mat;
 use faer::prelude::Solve;
+
+use super::sparse_lu::{Ix, StaticLu};
 
 /// Receives additive matrix entries `A[row, col] += value`.
 pub trait Sink {
@@ -223,9 +225,9 @@ impl SolverKind {
 /// Up to this many unknowns the sparse Newton matrix is factorised afresh at the first
 /// iteration of every step (full Newton: one iteration per step on the chain); above, its
 /// factorisation is kept across steps as a chord matrix while it contracts the residual
-/// tenfold per iteration. From the instruction counts of `servodyn bench` (valgrind): the chain
-/// N = 3 (39 unknowns) costs 114k instructions per step afresh against 122k as a chord, the
-/// chain N = 10 (130 unknowns) 383k afresh against 313k.
+/// tenfold per iteration. From valgrind's instruction counts of `servodyn bench --one N`: the
+/// chain N = 3 (39 unknowns) costs 69k instructions per step afresh against 73k as a chord,
+/// the chain N = 10 (130 unknowns) 230k afresh against 186k.
 pub const CHORD_LIMIT: usize = 60;
 
 /// The Newton matrix of a step: assembled through a [`Sink`], factorised, solved.
@@ -354,8 +356,6 @@ impl NewtonMatrix for DenseNewton {
         x.iter().all(|v| v.is_finite()).then_some(x)
     }
 }
-
-use super::sparse_lu::{Ix, StaticLu};
 
 /// Sparse storage in one fixed pattern: the fill-reducing column ordering is computed once
 /// from the first assembly and the row pivots by faer's simplicial left-looking LU with partial
@@ -537,7 +537,7 @@ impl SparseNewton {
     }
 
     /// Factorises the assembled values with partial pivoting (faer) and takes the pivots
-    /// and patterns for the refactorisations.
+    /// and patterns for the refactorisations; whether the factors are there.
     fn pivot(&mut self) -> bool {
         let Some(p) = self.pattern.as_mut() else {
             return false;
@@ -560,7 +560,7 @@ impl SparseNewton {
         } else {
             None
         };
-        ok
+        self.factors.is_some()
     }
 }
 
@@ -572,7 +572,7 @@ impl NewtonMatrix for SparseNewton {
         }
         let p = self.pattern.as_ref().expect("assembled");
         let refactored = self.factors.as_mut().is_some_and(|f| f.refactor(&p.values));
-        self.factored = refactored || (self.pivot() && self.factors.is_some());
+        self.factored = refactored || self.pivot();
         self.factored
     }
 

@@ -14,51 +14,50 @@ pub type Ix = u32;
 /// The largest multiplier |L_ij| a refactorisation accepts (partial pivoting keeps them ≤ 1).
 pub const GROWTH_LIMIT: f64 = 10.0;
 
-/// PAQ = LU with L unit lower triangular and U upper triangular, in pivot order, stored by
-/// columns in one array: column j holds U's entries above the diagonal (rows ascending, the
-/// elimination order), then U_jj, then L's entries below the diagonal.
+/// PAQ = LU with L unit lower triangular and U upper triangular, in pivot order, in one array
+/// laid out as [U above the diagonal, by columns | the diagonal | L below it, by columns], so
+/// that each triangular solve streams its own factor only (on the chain N = 1000 the factors
+/// outgrow the caches) and a refactorisation writes where the solves read.
 #[derive(Debug, Clone)]
 pub struct StaticLu {
     /// Pivot position of each row of A.
     row_position: Vec<Ix>,
     /// The column of A at each pivot position.
     col_perm: Vec<Ix>,
-    /// Where each column starts in `values` (n + 1 entries).
-    col_start: Vec<Ix>,
-    /// Where each column's diagonal entry is.
-    diagonal: Vec<Ix>,
-    /// The pivot row of each entry.
-    rows: Vec<Ix>,
+    /// U's pattern above the diagonal (rows ascending in every column: the elimination
+    /// order), its entries at the start of `values`.
+    upper: Pattern,
+    /// L's pattern below the diagonal, its entries after the diagonal in `values`.
+    lower: Pattern,
     values: Vec<f64>,
     /// Where each entry of A (in its compressed-column order) goes in `values`.
     a_target: Vec<Ix>,
-    /// The updates (target, entry of L) by each entry of U, in elimination order; the
-    /// updates of the U entry at position p end at `ops_end[p]`.
+    /// The updates (target, entry of L) by each entry of U, in elimination order; those of
+    /// U's p-th entry end at `ops_end[p]`.
     ops: Vec<(Ix, Ix)>,
     ops_end: Vec<Ix>,
-    /// L below and U above the diagonal, copied out of `values` after every factorisation
-    /// so that each triangular solve streams its own factor only (on the chain N = 1000 the
-    /// factors outgrow the caches).
-    lower: Triangle,
-    upper: Triangle,
-    pivots: Vec<f64>,
     /// Dense work vector of the solves, zero between uses.
     work: Vec<f64>,
 }
 
-/// The entries of one triangular factor by columns (without the diagonal).
+/// The rows of one triangular factor by columns (without the diagonal).
 #[derive(Debug, Clone, Default)]
-struct Triangle {
+struct Pattern {
     ptr: Vec<Ix>,
     rows: Vec<Ix>,
-    values: Vec<f64>,
 }
 
-impl Triangle {
-    /// Column j's (rows, values).
-    fn column(&self, j: usize) -> (&[Ix], &[f64]) {
-        let range = self.ptr[j] as usize..self.ptr[j + 1] as usize;
-        (&self.rows[range.clone()], &self.values[range])
+impl Pattern {
+    fn range(&self, j: usize) -> std::ops::Range<usize> {
+        self.ptr[j] as usize..self.ptr[j + 1] as usize
+    }
+
+    fn push_column(&mut self, rows: impl Iterator<Item = Ix>) {
+        if self.ptr.is_empty() {
+            self.ptr.push(0);
+        }
+        self.rows.extend(rows);
+        self.ptr.push(self.rows.len() as Ix);
     }
 }
 
@@ -108,45 +107,54 @@ impl StaticLu {
         (col_ptr, row_idx): (&[Ix], &[Ix]),
     ) -> Option<Self> {
         let n = col_perm.len();
-        let (mut col_start, mut diagonal) = (vec![0 as Ix], Vec::with_capacity(n));
-        let (mut rows, mut values) = (Vec::new(), Vec::new());
+        let (mut upper, mut lower) = (Pattern::default(), Pattern::default());
+        let (mut upper_values, mut diagonal, mut lower_values) =
+            (Vec::new(), Vec::with_capacity(n), Vec::new());
         for j in 0..n {
-            let (upper, d, lower) = faer_column(lu, j);
-            for (i, v) in upper {
-                rows.push(i);
-                values.push(v);
-            }
-            diagonal.push(rows.len() as Ix);
-            rows.push(j as Ix);
-            values.push(d);
-            for (i, v) in lower {
-                rows.push(i);
-                values.push(v);
-            }
-            col_start.push(rows.len() as Ix);
+            let (u, d, l) = faer_column(lu, j);
+            upper.push_column(u.iter().map(|e| e.0));
+            upper_values.extend(u.iter().map(|e| e.1));
+            diagonal.push(d);
+            lower.push_column(l.iter().map(|e| e.0));
+            lower_values.extend(l.iter().map(|e| e.1));
         }
         let mut lu = Self {
             row_position: row_position.to_vec(),
             col_perm: col_perm.to_vec(),
-            col_start,
-            diagonal,
-            rows,
-            values,
+            upper,
+            lower,
+            values: [upper_values, diagonal, lower_values].concat(),
             a_target: Vec::new(),
             ops: Vec::new(),
             ops_end: Vec::new(),
-            lower: Triangle::default(),
-            upper: Triangle::default(),
-            pivots: vec![0.0; n],
             work: vec![0.0; n],
         };
         lu.compile(col_ptr, row_idx)?;
-        lu.split();
         lu.indices_valid().then_some(lu)
     }
 
-    fn column(&self, j: usize) -> std::ops::Range<usize> {
-        self.col_start[j] as usize..self.col_start[j + 1] as usize
+    /// Where U_jj is in `values`.
+    fn diagonal(&self, j: usize) -> usize {
+        self.upper.rows.len() + j
+    }
+
+    /// Where column j's entries of L are in `values`.
+    fn below(&self, j: usize) -> std::ops::Range<usize> {
+        let offset = self.upper.rows.len() + self.col_perm.len();
+        let range = self.lower.range(j);
+        offset + range.start..offset + range.end
+    }
+
+    /// Column j's entries in `values` with their pivot rows.
+    fn entries(&self, j: usize) -> impl Iterator<Item = (usize, Ix)> + '_ {
+        let upper = self.upper.range(j).map(|p| (p, self.upper.rows[p]));
+        let lower = self
+            .below(j)
+            .zip(self.lower.range(j))
+            .map(|(p, q)| (p, self.lower.rows[q]));
+        upper
+            .chain(std::iter::once((self.diagonal(j), j as Ix)))
+            .chain(lower)
     }
 
     /// The scatter of A into the factors' storage and the list of updates.
@@ -155,10 +163,10 @@ impl StaticLu {
         // Position of each pivot row in the column being compiled.
         let mut position = vec![Ix::MAX; n];
         self.a_target = vec![0; row_idx.len()];
-        self.ops_end = vec![0; self.rows.len()];
+        self.ops_end = vec![0; self.upper.rows.len()];
         for j in 0..n {
-            for p in self.column(j) {
-                position[self.rows[p] as usize] = p as Ix;
+            for (p, row) in self.entries(j) {
+                position[row as usize] = p as Ix;
             }
             let a = self.col_perm[j] as usize;
             for k in col_ptr[a] as usize..col_ptr[a + 1] as usize {
@@ -166,53 +174,20 @@ impl StaticLu {
                 (target != Ix::MAX).then_some(())?;
                 self.a_target[k] = target;
             }
-            for p in self.col_start[j] as usize..self.diagonal[j] as usize {
-                let k = self.rows[p] as usize;
-                for q in self.diagonal[k] as usize + 1..self.col_start[k + 1] as usize {
-                    let target = position[self.rows[q] as usize];
+            for p in self.upper.range(j) {
+                let k = self.upper.rows[p] as usize;
+                for (q, r) in self.below(k).zip(self.lower.range(k)) {
+                    let target = position[self.lower.rows[r] as usize];
                     (target != Ix::MAX).then_some(())?;
                     self.ops.push((target, q as Ix));
                 }
                 self.ops_end[p] = self.ops.len() as Ix;
             }
-            for p in self.column(j) {
-                position[self.rows[p] as usize] = Ix::MAX;
+            for (_, row) in self.entries(j) {
+                position[row as usize] = Ix::MAX;
             }
         }
         Some(())
-    }
-
-    /// Copies L, U and the pivots out of `values` (their patterns on the first call).
-    fn split(&mut self) {
-        let n = self.col_perm.len();
-        if self.lower.ptr.is_empty() {
-            for j in 0..n {
-                let (d, end) = (self.diagonal[j] as usize, self.col_start[j + 1] as usize);
-                self.upper.ptr.push(self.upper.rows.len() as Ix);
-                self.upper
-                    .rows
-                    .extend(&self.rows[self.col_start[j] as usize..d]);
-                self.lower.ptr.push(self.lower.rows.len() as Ix);
-                self.lower.rows.extend(&self.rows[d + 1..end]);
-            }
-            self.upper.ptr.push(self.upper.rows.len() as Ix);
-            self.lower.ptr.push(self.lower.rows.len() as Ix);
-        }
-        self.upper.values.clear();
-        self.lower.values.clear();
-        for j in 0..n {
-            let (d, end) = (self.diagonal[j] as usize, self.col_start[j + 1] as usize);
-            self.upper
-                .values
-                .extend(&self.values[self.col_start[j] as usize..d]);
-            self.pivots[j] = self.values[d];
-            self.lower.values.extend(&self.values[d + 1..end]);
-        }
-    }
-
-    /// Entries of L and U (with the diagonal).
-    pub fn factor_entries(&self) -> usize {
-        self.rows.len() - self.col_perm.len()
     }
 
     /// Whether every stored index is in range (checked once, so that the loops of
@@ -220,24 +195,16 @@ impl StaticLu {
     fn indices_valid(&self) -> bool {
         let (n, len) = (self.col_perm.len(), self.values.len());
         let within = |v: &[Ix], bound: usize| v.iter().all(|&i| (i as usize) < bound);
-        let monotone = self.col_start.windows(2).all(|w| w[0] <= w[1]);
-        let diagonals = (0..n).all(|j| {
-            let d = self.diagonal[j];
-            self.col_start[j] <= d && d < self.col_start[j + 1]
-        });
-        let ops_ordered = self.ops_end.windows(2).all(|w| w[0] <= w[1] || w[1] == 0);
-        self.col_start.len() == n + 1
-            && self.col_start[n] as usize == len
-            && self.work.len() == n
+        self.work.len() == n
             && self.row_position.len() == n
-            && monotone
-            && diagonals
-            && ops_ordered
-            && within(&self.rows, n)
+            && self.upper.ptr.len() == n + 1
+            && self.lower.ptr.len() == n + 1
+            && len == self.upper.rows.len() + n + self.lower.rows.len()
+            && within(&self.upper.rows, n)
+            && within(&self.lower.rows, n)
             && within(&self.row_position, n)
             && within(&self.col_perm, n)
             && within(&self.a_target, len)
-            && within(&self.ops_end, self.ops.len() + 1)
             && self
                 .ops
                 .iter()
@@ -249,15 +216,21 @@ impl StaticLu {
     /// finite or smaller than 1/[`GROWTH_LIMIT`] of an entry below it (the factors are then
     /// invalid until a refactorisation succeeds).
     pub fn refactor(&mut self, a_values: &[f64]) -> bool {
-        let f = &mut self.values;
+        let mut f = std::mem::take(&mut self.values);
+        let ok = self.eliminate(&mut f, a_values);
+        self.values = f;
+        ok
+    }
+
+    /// The refactorisation into `f` (the factors' entries, taken out of `self`).
+    fn eliminate(&self, f: &mut [f64], a_values: &[f64]) -> bool {
         f.fill(0.0);
         for (&t, &v) in self.a_target.iter().zip(a_values) {
             f[t as usize] += v;
         }
         let mut op = 0;
         for j in 0..self.col_perm.len() {
-            let d = self.diagonal[j] as usize;
-            for p in self.col_start[j] as usize..d {
+            for p in self.upper.range(j) {
                 let (u, end) = (f[p], self.ops_end[p] as usize);
                 if u != 0.0 {
                     for &(t, l) in &self.ops[op..end] {
@@ -271,7 +244,7 @@ impl StaticLu {
                 }
                 op = end;
             }
-            let (pivot, below) = (f[d], d + 1..self.col_start[j + 1] as usize);
+            let (pivot, below) = (f[self.diagonal(j)], self.below(j));
             let largest = f[below.clone()].iter().fold(0.0_f64, |m, x| m.max(x.abs()));
             if pivot == 0.0 || !pivot.is_finite() || largest > GROWTH_LIMIT * pivot.abs() {
                 return false;
@@ -279,33 +252,34 @@ impl StaticLu {
             let inverse = 1.0 / pivot;
             f[below].iter_mut().for_each(|x| *x *= inverse);
         }
-        self.split();
         true
     }
 
     /// Overwrites b with A⁻¹ b (b has the matrix's dimension).
     pub fn solve_in_place(&mut self, b: &mut [f64]) {
         assert_eq!(b.len(), self.work.len());
-        let y = &mut self.work;
+        // Taken out for the solve so that the factors' accessors may borrow `self`.
+        let mut y = std::mem::take(&mut self.work);
         for (&p, &v) in self.row_position.iter().zip(b.iter()) {
             y[p as usize] = v;
         }
+        let f = &self.values;
         for k in 0..y.len() {
             let yk = y[k];
             if yk != 0.0 {
-                let (rows, values) = self.lower.column(k);
-                for (&i, &l) in rows.iter().zip(values) {
+                let rows = &self.lower.rows[self.lower.range(k)];
+                for (&i, &l) in rows.iter().zip(&f[self.below(k)]) {
                     // SAFETY: every row is below n = y.len() (indices_valid).
                     unsafe { *y.get_unchecked_mut(i as usize) -= l * yk };
                 }
             }
         }
         for j in (0..y.len()).rev() {
-            let yj = y[j] / self.pivots[j];
+            let yj = y[j] / f[self.diagonal(j)];
             y[j] = yj;
             if yj != 0.0 {
-                let (rows, values) = self.upper.column(j);
-                for (&i, &u) in rows.iter().zip(values) {
+                let above = self.upper.range(j);
+                for (&i, &u) in self.upper.rows[above.clone()].iter().zip(&f[above]) {
                     // SAFETY: as above.
                     unsafe { *y.get_unchecked_mut(i as usize) -= u * yj };
                 }
@@ -314,5 +288,6 @@ impl StaticLu {
         for (j, &c) in self.col_perm.iter().enumerate() {
             b[c as usize] = std::mem::take(&mut y[j]);
         }
+        self.work = y;
     }
 }

@@ -33,6 +33,7 @@ use crate::math::linalg::{
 use crate::math::quadratic::QuadraticBank;
 use crate::model::System;
 use crate::model::joints::angle::product_step_residual;
+use crate::scheme::predictor::Guess;
 
 /// Newton settings of the BEM step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,21 +51,6 @@ pub struct NewtonSettings {
     pub reuse_across_steps: bool,
     /// How q_{n+1} is guessed ([`crate::scheme::predictor`]).
     pub guess: Guess,
-}
-
-/// The initial guess of q_{n+1}.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Guess {
-    /// [`Guess::Adaptive`] where chord matrices are kept across steps (their iterations
-    /// converge linearly, so a better guess saves iterations), [`Guess::Positions`] where
-    /// every step starts with a fresh matrix (Newton's quadratic convergence hardly notices).
-    #[default]
-    Auto,
-    /// The better, in the step before, of the positions' polynomial and the mid-point rule on
-    /// extrapolated velocities.
-    Adaptive,
-    /// The positions' polynomial only (cubic through the last four states).
-    Positions,
 }
 
 impl Default for NewtonSettings {

@@ -17,15 +17,33 @@
 //! iterations at another point within the tolerance, which the three-bar with drives turns
 //! into 2.8e-12 relative over its horizon).
 
-use crate::scheme::bem::Guess;
+/// The initial guess of q_{n+1}.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Guess {
+    /// [`Guess::Adaptive`] where chord matrices are kept across steps (their iterations
+    /// converge linearly, so a better guess saves iterations), [`Guess::Positions`] where
+    /// every step starts with a fresh matrix (Newton's quadratic convergence hardly notices).
+    #[default]
+    Auto,
+    /// The better, in the step before, of the positions' polynomial and the mid-point rule on
+    /// extrapolated velocities.
+    Adaptive,
+    /// The positions' polynomial only (cubic through the last four states).
+    Positions,
+}
 
 /// Chooses between the two guesses of q_{n+1} from their errors in the step before.
 #[derive(Debug, Clone, Default)]
 pub struct Predictor {
     /// Whether the velocities' guess competes ([`Guess::Adaptive`]).
     adaptive: bool,
-    /// The guesses of the current step: positions' polynomial, mid-point velocities.
-    guesses: Option<(Vec<f64>, Vec<f64>)>,
+    /// The guesses of the current step (their storage kept from step to step): the positions'
+    /// polynomial (or q_n + Δt v_n at the start), the mid-point rule on extrapolated
+    /// velocities.
+    polynomial: Vec<f64>,
+    midpoint: Vec<f64>,
+    /// Whether both guesses of the current step are to be compared with its solution.
+    competing: bool,
     /// Whether the velocities' guess was the closer one in the last step.
     velocities: bool,
 }
@@ -33,6 +51,13 @@ pub struct Predictor {
 /// The next entry of `history` (oldest first, one to four entries) by the polynomial through
 /// them: constant, linear, quadratic or cubic extrapolation.
 pub fn extrapolate(history: &[Vec<f64>]) -> Vec<f64> {
+    let mut out = Vec::new();
+    extrapolate_into(history, &mut out);
+    out
+}
+
+/// [`extrapolate`] into `out` (its storage reused).
+fn extrapolate_into(history: &[Vec<f64>], out: &mut Vec<f64>) {
     let weights: &[f64] = match history.len() {
         1 => &[1.0],
         2 => &[-1.0, 2.0],
@@ -40,13 +65,13 @@ pub fn extrapolate(history: &[Vec<f64>]) -> Vec<f64> {
         _ => &[-1.0, 4.0, -6.0, 4.0],
     };
     let history = &history[history.len() - weights.len()..];
-    // Entry by entry in the order of the weights (the sum of w_k h_k[i] as before), one pass
-    // over each state.
-    let mut out: Vec<f64> = history[0].iter().map(|h| weights[0] * h).collect();
+    // Entry by entry in the order of the weights (the sum of w_k h_k[i]), one pass over each
+    // state.
+    out.clear();
+    out.extend(history[0].iter().map(|h| weights[0] * h));
     for (w, h) in weights.iter().zip(history).skip(1) {
         out.iter_mut().zip(h).for_each(|(o, x)| *o += w * x);
     }
-    out
 }
 
 impl Predictor {
@@ -61,39 +86,40 @@ impl Predictor {
 
     /// The guess of q_{n+1} from the last (up to four) positions `q` and velocities `v`
     /// (oldest first) and the step `dt`; at the start (one state) q_n + Δt v_n.
-    pub fn guess(&mut self, q: &[Vec<f64>], v: &[Vec<f64>], dt: f64) -> Vec<f64> {
+    pub fn guess(&mut self, q: &[Vec<f64>], v: &[Vec<f64>], dt: f64) -> &[f64] {
         let (qn, vn) = (&q[q.len() - 1], &v[v.len() - 1]);
+        self.competing = self.adaptive && q.len() > 1;
         if q.len() == 1 {
-            self.guesses = None;
-            return qn.iter().zip(vn).map(|(x, u)| x + dt * u).collect();
+            self.polynomial.clear();
+            self.polynomial
+                .extend(qn.iter().zip(vn).map(|(x, u)| x + dt * u));
+            return &self.polynomial;
         }
-        let polynomial = extrapolate(&q[q.len().saturating_sub(4)..]);
-        if !self.adaptive {
-            return polynomial;
+        extrapolate_into(&q[q.len().saturating_sub(4)..], &mut self.polynomial);
+        if !self.competing {
+            return &self.polynomial;
         }
-        let mut midpoint = extrapolate(&v[v.len().saturating_sub(4)..]);
-        midpoint
+        extrapolate_into(&v[v.len().saturating_sub(4)..], &mut self.midpoint);
+        self.midpoint
             .iter_mut()
             .zip(qn.iter().zip(vn))
             .for_each(|(m, (x, u))| *m = x + 0.5 * dt * (u + *m));
-        let chosen = if self.velocities {
-            midpoint.clone()
+        if self.velocities {
+            &self.midpoint
         } else {
-            polynomial.clone()
-        };
-        self.guesses = Some((polynomial, midpoint));
-        chosen
+            &self.polynomial
+        }
     }
 
     /// Takes note of the converged q_{n+1}: the next step uses the guess that was closer.
     pub fn converged(&mut self, q: &[f64]) {
-        if let Some((polynomial, midpoint)) = self.guesses.take() {
+        if self.competing {
             let error = |g: &[f64]| {
                 g.iter()
                     .zip(q)
                     .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()))
             };
-            self.velocities = error(&midpoint) < error(&polynomial);
+            self.velocities = error(&self.midpoint) < error(&self.polynomial);
         }
     }
 }

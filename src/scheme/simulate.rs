@@ -359,7 +359,7 @@ fn advance(
     } else {
         traj.lambda[k].clone()
     };
-    let solution = stepper.step(&start, &guess, &lambda_guess, &mu_guess)?;
+    let solution = stepper.step(&start, guess, &lambda_guess, &mu_guess)?;
     predictor.converged(&solution.q);
     let record = energy_step(
         system,
