@@ -23,6 +23,7 @@ fn with_solver(name: &str, kind: SolverKind, reuse: bool, kick: bool) -> Traject
             n.solver = kind;
             n.reuse_across_steps = reuse;
             n.guess = Guess::Positions;
+            n.reduce = false;
         },
         kick,
     )

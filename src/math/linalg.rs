@@ -225,9 +225,11 @@ impl SolverKind {
 /// Up to this many unknowns the sparse Newton matrix is factorised afresh at the first
 /// iteration of every step (full Newton: one iteration per step on the chain); above, its
 /// factorisation is kept across steps as a chord matrix while it contracts the residual
-/// tenfold per iteration. From valgrind's instruction counts of `servodyn bench --one N`: the
-/// chain N = 3 (39 unknowns) costs 69k instructions per step afresh against 73k as a chord,
-/// the chain N = 10 (130 unknowns) 230k afresh against 186k.
+/// tenfold per iteration. From valgrind's instruction counts of `servodyn bench --one N` (the
+/// reduced step, [`crate::scheme::reduced`]): the chain N = 3 (21 unknowns) costs 47.1k
+/// instructions per step afresh against 46.7k as a chord (fresh matrices keep small runs at
+/// one iteration per step and away from chord tolerances), the chain N = 10 (70 unknowns)
+/// 154k afresh against 131k.
 pub const CHORD_LIMIT: usize = 60;
 
 /// The Newton matrix of a step: assembled through a [`Sink`], factorised, solved.

@@ -154,6 +154,8 @@ pub struct System {
     pub servos: Vec<Box<dyn servo::Servo>>,
     /// Actuators μ realising the servo constraints through Bᵀ μ (eq. 44).
     pub actuators: Vec<servo::Actuator>,
+    /// Planar bodies whose orientation the step may carry as one angle each.
+    pub rotors: Vec<bodies::planar::PlanarRotor>,
 }
 
 impl System {

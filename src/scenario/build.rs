@@ -58,7 +58,7 @@ pub(crate) fn build(
     spatial_body::set_states(&spec.spatial_bodies, &mut cx);
     // Constraints, forces, actuators and servos.
     for b in &cx.mech.bodies {
-        cx.sys.constraints.push(Box::new(b.internal_constraints()));
+        b.attach_rigidity(&mut cx.sys);
     }
     for b in &cx.mech.spatial {
         cx.sys.constraints.push(Box::new(b.internal_constraints()));

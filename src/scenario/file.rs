@@ -159,4 +159,6 @@ pub struct NewtonSpec {
     pub max_iterations: Option<usize>,
     /// `auto` (default), `dense` or `sparse`.
     pub solver: Option<String>,
+    /// Planar bodies' orientations as one angle each in the iteration (default true).
+    pub reduce: Option<bool>,
 }

@@ -77,5 +77,8 @@ pub(crate) fn newton(check: &Check, spec: &NewtonSpec) -> Result<NewtonSettings,
             )
         })?;
     }
+    if let Some(reduce) = spec.reduce {
+        newton.reduce = reduce;
+    }
     Ok(newton)
 }

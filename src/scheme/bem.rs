@@ -11,13 +11,16 @@
 //! inputs at t_{n+1/2}. With servo constraints (eq. 30) the actuator magnitudes μ join the
 //! unknowns, x = [q_{n+1}, λ̄, μ], the momentum rows gain −Bᵀμ and the rows
 //! r_C = Φ_C(q_{n+1}, t_{n+1}) are added. The Newton matrix is assembled analytically from the
-//! elements.
+//! elements. With planar bodies the iteration runs on fewer unknowns: each body's orientation
+//! as one angle, its rigidity constraint and multipliers eliminated ([`crate::scheme::reduced`]);
+//! the converged step is the full step's solution, every multiplier included.
 //!
 //! Convergence is judged on a scaled residual: each momentum row is turned into a coordinate
 //! error by the factor Δt²/(2 M_ii) (for massless augmented angles the mean body mass is used),
 //! the constraint rows are taken as they are, and the maximum is compared with
-//! `tolerance · max(1, |q|∞)`. A chord iteration (an older factorisation) converges linearly
-//! and must go on to a tenth of the tolerance, or to 2ε, unless it stalls below the tolerance.
+//! `tolerance · max(1, |q|∞)`. An iteration must go on to a tenth of the tolerance, or to 2ε,
+//! unless it stalls below the tolerance (the residual left does work in the energy balance, and
+//! a chord iteration, with an older factorisation, converges linearly).
 //! From the third chord step of one matrix on, the steps are combined by Anderson
 //! acceleration ([`crate::math::anderson`]); an accelerated step that does not reduce the residual
 //! is replaced by the plain chord step.
@@ -34,6 +37,7 @@ use crate::math::quadratic::QuadraticBank;
 use crate::model::System;
 use crate::model::joints::angle::product_step_residual;
 use crate::scheme::predictor::Guess;
+use crate::scheme::reduced::{Frame, Reduction};
 
 /// Newton settings of the BEM step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -51,6 +55,9 @@ pub struct NewtonSettings {
     pub reuse_across_steps: bool,
     /// How q_{n+1} is guessed ([`crate::scheme::predictor`]).
     pub guess: Guess,
+    /// Carry each planar body's orientation as one angle, its rigidity multipliers
+    /// eliminated ([`crate::scheme::reduced`]); the same solution in fewer unknowns.
+    pub reduce: bool,
 }
 
 impl Default for NewtonSettings {
@@ -62,6 +69,7 @@ impl Default for NewtonSettings {
             solver: SolverKind::Auto,
             reuse_across_steps: true,
             guess: Guess::Auto,
+            reduce: true,
         }
     }
 }
@@ -191,6 +199,8 @@ pub struct BemStepper<'s> {
     /// rows are.
     bank: QuadraticBank,
     segments: Vec<Segment>,
+    /// The reduced unknowns of the Newton iteration, if the step is reduced.
+    reduction: Option<Reduction>,
 }
 
 /// The rows of one constraint, and where its functions are in the bank if they are packed
@@ -200,6 +210,8 @@ struct Segment {
     row: usize,
     rows: usize,
     packed: Packed,
+    /// Eliminated by the reduction: left out of the reduced step's residual.
+    eliminated: bool,
 }
 
 enum Packed {
@@ -243,8 +255,19 @@ impl<'s> BemStepper<'s> {
                 row,
                 rows: c.rows(),
                 packed,
+                eliminated: false,
             });
         });
+        let reduction = settings
+            .reduce
+            .then(|| Reduction::new(system, |k| segments[k].row, &residual_scale))
+            .flatten();
+        if let Some(red) = &reduction {
+            for (k, s) in segments.iter_mut().enumerate() {
+                s.eliminated = red.eliminates(k);
+            }
+        }
+        let size = reduction.as_ref().map_or(n + m, |r| r.unknowns());
         let mean_residual_scale = residual_scale.iter().sum::<f64>() / n.max(1) as f64;
         Self {
             system,
@@ -255,11 +278,12 @@ impl<'s> BemStepper<'s> {
             solver: Box::new(FaerDenseLu),
             residual_scale,
             matrix: DenseMatrix::zeros(0, 0),
-            newton: Some(newton_matrix(n + m, settings.solver)),
+            newton: Some(newton_matrix(size, settings.solver)),
             factored_dt: None,
             anderson: Anderson::default(),
             constraints: system.constraint_count(),
             servo_rows: system.servo_count(),
+            reduction,
         }
     }
 
@@ -285,6 +309,12 @@ impl<'s> BemStepper<'s> {
     /// r(x) written into `r` (every entry is overwritten), so that the Newton iteration
     /// reuses its buffers: on long chains fresh residual vectors cost page faults.
     pub fn residual_into(&self, start: &StepStart, x: &[f64], r: &mut [f64]) {
+        self.residual_parts(start, x, r, false);
+    }
+
+    /// r(x) into `r`; with `reduced`, the eliminated constraints' rows are left as they are
+    /// and their forces out.
+    fn residual_parts(&self, start: &StepStart, x: &[f64], r: &mut [f64], reduced: bool) {
         let sys = self.system;
         let n = sys.dim();
         let m = self.constraints;
@@ -321,6 +351,9 @@ impl<'s> BemStepper<'s> {
             spare.fill(0.0);
         }
         for (c, segment) in sys.constraints.iter().zip(&self.segments) {
+            if reduced && segment.eliminated {
+                continue;
+            }
             let rows = segment.row..segment.row + segment.rows;
             match segment.packed {
                 Packed::Rows(first) => self.bank.values_and_add_mid_gradients(
@@ -357,6 +390,12 @@ impl<'s> BemStepper<'s> {
     /// Adds the entries of ∂r/∂x at x to `a`; every call emits the same entries in the same
     /// order (the sparse factorisation relies on it).
     pub fn assemble_into(&self, start: &StepStart, x: &[f64], a: &mut dyn Sink) {
+        self.assemble_parts(start, x, a, false);
+    }
+
+    /// The entries of ∂r/∂x at x; with `reduced`, the eliminated constraints' rows and
+    /// columns are left out.
+    fn assemble_parts(&self, start: &StepStart, x: &[f64], a: &mut dyn Sink, reduced: bool) {
         let sys = self.system;
         let n = sys.dim();
         let m = self.constraints;
@@ -377,7 +416,11 @@ impl<'s> BemStepper<'s> {
         for f in &sys.inputs {
             f.add_force_derivative(t_mid, q0, q1, &mut negated);
         }
-        sys.for_each_constraint(|row, c| {
+        for (c, segment) in sys.constraints.iter().zip(&self.segments) {
+            let row = segment.row;
+            if reduced && segment.eliminated {
+                continue;
+            }
             let l = &lambda[row..row + c.rows()];
             c.discrete_jacobian_transpose_derivative(q0, q1, l, a);
             c.discrete_jacobian(
@@ -397,7 +440,7 @@ impl<'s> BemStepper<'s> {
                     col: 0,
                 },
             );
-        });
+        }
         for (j, act) in sys.actuators.iter().enumerate() {
             a.add(act.coordinate, n + m + j, -1.0);
         }
@@ -406,14 +449,93 @@ impl<'s> BemStepper<'s> {
 
     /// The scaled residual norm used for convergence.
     pub fn scaled_norm(&self, start: &StepStart, r: &[f64]) -> f64 {
-        let n = self.system.dim();
-        let dt2 = start.dt * start.dt;
-        let momentum = r[..n]
-            .iter()
-            .zip(&self.residual_scale)
-            .map(|(x, s)| (x * s * dt2).abs());
-        let constraints = r[n..].iter().map(|x| x.abs());
-        momentum.chain(constraints).fold(0.0, f64::max)
+        scaled_norm(start, r, &self.residual_scale)
+    }
+
+    /// The reduced unknowns' map, if the Newton iteration runs on them.
+    pub fn reduction(&self) -> Option<&Reduction> {
+        self.reduction.as_ref()
+    }
+
+    /// The residual of the Newton iteration's unknowns `x` into `r`: the full r(x), or with a
+    /// reduction ([`BemStepper::reduction`]) the reduced residual at the reduced point `x`,
+    /// `frame` holding its full unknowns and residual.
+    pub fn iteration_residual(
+        &self,
+        start: &StepStart,
+        x: &[f64],
+        r: &mut [f64],
+        frame: &mut Option<Frame>,
+    ) {
+        match (&self.reduction, frame) {
+            (Some(red), Some(f)) => {
+                red.expand(start.q, x, f);
+                self.residual_parts(start, &f.x, &mut f.r, true);
+                red.project(f, r);
+                red.evaluated(x, f);
+            }
+            _ => self.residual_into(start, x, r),
+        }
+    }
+
+    /// The scaled norm of an iteration's residual.
+    fn iterate_norm(&self, start: &StepStart, r: &[f64]) -> f64 {
+        match &self.reduction {
+            Some(red) => scaled_norm(start, r, red.residual_scale()),
+            None => self.scaled_norm(start, r),
+        }
+    }
+
+    /// The Newton matrix of the iteration's unknowns `x` into `sink`: ∂r/∂x, or with a
+    /// reduction its Newton matrix at the reduced point `x` (`frame` as for
+    /// [`BemStepper::iteration_residual`]).
+    pub fn iteration_matrix(
+        &self,
+        start: &StepStart,
+        x: &[f64],
+        frame: &mut Option<Frame>,
+        sink: &mut dyn Sink,
+    ) {
+        let Some(red) = &self.reduction else {
+            return self.assemble_into(start, x, sink);
+        };
+        // The curvature needs the residual at x (the iteration has it, being at x).
+        if !frame.as_ref().is_some_and(|f| red.holds(x, f)) {
+            let mut scratch = vec![0.0; x.len()];
+            self.iteration_residual(start, x, &mut scratch, frame);
+        }
+        let f = frame.as_ref().expect("a reduced step has a frame");
+        self.assemble_parts(start, &f.x, &mut red.sink(f, sink), true);
+        red.add_curvature(x, f, sink);
+    }
+
+    /// The converged step from the iteration's unknowns `x` and residual `r`.
+    fn converged(
+        &self,
+        start: &StepStart,
+        (x, r): (&[f64], &[f64]),
+        frame: &mut Option<Frame>,
+        counts: (usize, usize),
+        norm: f64,
+    ) -> StepSolution {
+        let sizes = (self.system.dim(), self.constraints);
+        let free = vec![false; self.system.actuators.len()];
+        let (Some(red), Some(f)) = (&self.reduction, frame.as_mut()) else {
+            return StepSolution::from_unknowns(start, x, sizes, free, counts, (norm, r));
+        };
+        if !red.holds(x, f) {
+            let mut scratch = vec![0.0; x.len()];
+            self.iteration_residual(start, x, &mut scratch, frame);
+        }
+        let f = frame.as_mut().expect("a reduced step has a frame");
+        red.recover_multipliers(f);
+        let n = sizes.0;
+        for (c, s) in self.system.constraints.iter().zip(&self.segments) {
+            if s.eliminated {
+                c.value(&f.x[..n], &mut f.r[n + s.row..n + s.row + s.rows]);
+            }
+        }
+        StepSolution::from_unknowns(start, &f.x, sizes, free, counts, (norm, &f.r))
     }
 
     /// Solves one step from the guesses for q_{n+1}, λ̄ and μ. With torque limits, the
@@ -454,19 +576,19 @@ impl<'s> BemStepper<'s> {
     fn newton_direction(
         &mut self,
         start: &StepStart,
-        (x, r): (&[f64], &[f64]),
+        (x, r, frame): (&[f64], &[f64], &mut Option<Frame>),
         refactor: bool,
         (factored, factorisations, last_fresh): (&mut bool, &mut usize, &mut bool),
     ) -> Option<Vec<f64>> {
         let mut newton = self.newton.take().expect("the Newton matrix is put back");
         if refactor {
-            *factored = newton.factor(&mut |sink| self.assemble_into(start, x, sink));
+            *factored = newton.factor(&mut |sink| self.iteration_matrix(start, x, frame, sink));
             *factorisations += 1;
         }
         let mut dx = if *factored { newton.solve(r) } else { None };
         if dx.is_none() && !refactor {
             // A kept factorisation that no longer solves: factorise afresh once.
-            *factored = newton.factor(&mut |sink| self.assemble_into(start, x, sink));
+            *factored = newton.factor(&mut |sink| self.iteration_matrix(start, x, frame, sink));
             *factorisations += 1;
             *last_fresh = true;
             dx = if *factored { newton.solve(r) } else { None };
@@ -484,7 +606,7 @@ impl<'s> BemStepper<'s> {
         &self,
         start: &StepStart,
         (x, dx): (&[f64], &mut [f64]),
-        (trial, rt): (&mut [f64], &mut [f64]),
+        (trial, rt, frame): (&mut [f64], &mut [f64], &mut Option<Frame>),
         (norm, level): (f64, f64),
         accelerated: &mut bool,
     ) -> f64 {
@@ -495,8 +617,8 @@ impl<'s> BemStepper<'s> {
                 .zip(x)
                 .zip(dx.iter())
                 .for_each(|((t, xi), d)| *t = xi - step * d);
-            self.residual_into(start, trial, rt);
-            let nt = self.scaled_norm(start, rt);
+            self.iteration_residual(start, trial, rt, frame);
+            let nt = self.iterate_norm(start, rt);
             let settled = norm <= self.settings.stagnation_tolerance * level;
             if nt >= norm && *accelerated {
                 // The accelerated step does not reduce the residual: the chord step.
@@ -520,11 +642,12 @@ impl<'s> BemStepper<'s> {
         let stagnated = last_fresh
             && norm <= self.settings.stagnation_tolerance * level
             && norm > 0.1 * previous;
-        // A chord iteration converges linearly and stops anywhere below the tolerance; it goes
-        // on to a tenth of it unless it stalls there at round-off.
+        // Below the tolerance an iteration goes on to a tenth of it (or 2ε) unless it stalls
+        // there at round-off: the residual left does work r·Δq in the energy balance, and a
+        // chord iteration converges linearly.
         let tolerance = self.settings.tolerance * level;
         let floor = (0.1 * self.settings.tolerance).max(2.0 * f64::EPSILON) * level;
-        let converged = norm <= tolerance && (last_fresh || norm <= floor || norm > 0.1 * previous);
+        let converged = norm <= tolerance && (norm <= floor || norm > 0.1 * previous);
         converged || stagnated
     }
 
@@ -536,13 +659,20 @@ impl<'s> BemStepper<'s> {
         lambda_guess: &[f64],
         mu_guess: &[f64],
     ) -> Result<StepSolution, StepError> {
-        let n = self.system.dim();
-        let mut x: Vec<f64> = q_guess
+        let full: Vec<f64> = q_guess
             .iter()
             .chain(lambda_guess)
             .chain(mu_guess)
             .copied()
             .collect();
+        // The iteration's unknowns: the full ones, or the reduced ones and their frame.
+        let (mut frame, mut x, n) = match &self.reduction {
+            Some(red) => {
+                let (f, u) = red.start(start.q, full);
+                (Some(f), u, red.coordinates())
+            }
+            None => (None, full, self.system.dim()),
+        };
         let scale = |x: &[f64]| x[..n].iter().fold(1.0_f64, |m, v| m.max(v.abs()));
         let fail = |iterations, residual, reason: &str| {
             StepError::at(start, iterations, residual, reason.to_string())
@@ -554,8 +684,9 @@ impl<'s> BemStepper<'s> {
                 "the number of actuators differs from the number of servo equations",
             ));
         }
-        let mut r = self.residual(start, &x);
-        let mut norm = self.scaled_norm(start, &r);
+        let mut r = vec![0.0; x.len()];
+        self.iteration_residual(start, &x, &mut r, &mut frame);
+        let mut norm = self.iterate_norm(start, &r);
         // The trial point of the line search and its residual.
         let (mut trial, mut rt) = (x.clone(), r.clone());
         let mut previous = f64::INFINITY;
@@ -581,14 +712,8 @@ impl<'s> BemStepper<'s> {
             }
             let level = scale(&x);
             if self.stops(norm, previous, last_fresh, level) {
-                return Ok(StepSolution::from_unknowns(
-                    start,
-                    &x,
-                    (n, self.constraints),
-                    vec![false; self.system.actuators.len()],
-                    (iteration, factorisations),
-                    (norm, &r),
-                ));
+                let counts = (iteration, factorisations);
+                return Ok(self.converged(start, (&x, &r), &mut frame, counts, norm));
             }
             if iteration == self.settings.max_iterations {
                 break;
@@ -605,7 +730,7 @@ impl<'s> BemStepper<'s> {
             last_fresh = refactor;
             let dx = self.newton_direction(
                 start,
-                (&x, &r),
+                (&x, &r, &mut frame),
                 refactor,
                 (&mut factored, &mut factorisations, &mut last_fresh),
             );
@@ -623,7 +748,7 @@ impl<'s> BemStepper<'s> {
             let nt = self.newton_line_search(
                 start,
                 (&x, &mut dx),
-                (&mut trial, &mut rt),
+                (&mut trial, &mut rt, &mut frame),
                 (norm, level),
                 &mut accelerated,
             );
@@ -645,4 +770,14 @@ impl Sink for Negate<'_> {
     fn add(&mut self, row: usize, col: usize, value: f64) {
         self.inner.add(row, col, -value);
     }
+}
+
+/// The scaled residual norm: the momentum rows r[..scale.len()] as coordinate errors
+/// Δt² scale_i r_i, the other rows as they are.
+fn scaled_norm(start: &StepStart, r: &[f64], scale: &[f64]) -> f64 {
+    let n = scale.len();
+    let dt2 = start.dt * start.dt;
+    let momentum = r[..n].iter().zip(scale).map(|(x, s)| (x * s * dt2).abs());
+    let constraints = r[n..].iter().map(|x| x.abs());
+    momentum.chain(constraints).fold(0.0, f64::max)
 }

@@ -6,6 +6,7 @@ pub mod bem;
 pub mod envelope;
 pub mod limited;
 pub mod predictor;
+pub mod reduced;
 pub mod redundant;
 pub mod simulate;
 pub mod start;

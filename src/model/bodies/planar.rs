@@ -23,6 +23,17 @@ pub struct PlanarBody {
     pub euler: [f64; 2],
 }
 
+/// A planar body whose orientation the step may carry as one angle
+/// ([`crate::scheme::reduced`]): d_{i,n+1} = R(φ) d_{i,n} satisfies its rigidity constraint
+/// (eq. 22) exactly, so that constraint and its multipliers leave the step's unknowns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PlanarRotor {
+    /// Index of d1x; d1y, d2x and d2y follow it.
+    pub directors: usize,
+    /// Index of the body's rigidity constraint in [`crate::model::System::constraints`].
+    pub rigidity: usize,
+}
+
 /// The vector `u` turned by `angle` (counter-clockwise).
 pub fn rotate(angle: f64, u: [f64; 2]) -> Vector2<f64> {
     Rotation2::new(angle) * Vector2::new(u[0], u[1])
@@ -96,6 +107,17 @@ impl PlanarBody {
             name: format!("{} (rigidity)", self.name),
             functions: vec![half_norm(&d1), half_norm(&d2), Quadratic::dot(&d1, &d2)],
         }
+    }
+
+    /// Adds the body's rigidity constraint to `system`, and the body as a rotor.
+    pub fn attach_rigidity(&self, system: &mut crate::model::System) {
+        system.rotors.push(PlanarRotor {
+            directors: self.offset + 2,
+            rigidity: system.constraints.len(),
+        });
+        system
+            .constraints
+            .push(Box::new(self.internal_constraints()));
     }
 
     /// Coordinates and velocities of the body in the given pose.

@@ -62,13 +62,21 @@ pub fn product_step_residual(
     b: impl FnOnce(f64, &mut [f64]) -> (f64, f64),
 ) -> f64 {
     let (t0, t1) = (q0[theta], q1[theta]);
-    let ((s0, c0), (s1, c1)) = (t0.sin_cos(), t1.sin_cos());
+    let h = 0.5 * (t1 - t0);
+    let ((s0, c0), (sh, ch)) = (t0.sin_cos(), h.sin_cos());
+    // Θ_m = Θ_n + h and Θ_{n+1} = Θ_m + h by the angle sums: two sines and cosines, not four
+    // (the residual is evaluated at every iteration).
+    let (sm, cm) = (s0 * ch + c0 * sh, c0 * ch - s0 * sh);
+    let (s1, c1) = (sm * ch + cm * sh, cm * ch - sm * sh);
     let (s_bar, c_bar) = (0.5 * (s0 + s1), 0.5 * (c0 + c1));
     let (a0, a1) = a(lambda * s_bar, forces);
     let (b0, b1) = b(-lambda * c_bar, forces);
     let (a_bar, b_bar) = (0.5 * (a0 + a1), 0.5 * (b0 + b1));
-    let (sm, cm) = (0.5 * (t0 + t1)).sin_cos();
-    let sc = sinc(0.5 * (t1 - t0));
+    let sc = if h.abs() < 1e-6 {
+        1.0 - h * h / 6.0
+    } else {
+        sh / h
+    };
     forces[theta] += lambda * (a_bar * cm + b_bar * sm) * sc;
     a1 * s1 - b1 * c1
 }

@@ -1,0 +1,309 @@
+//! The step in fewer unknowns: each planar body's orientation as one angle, its rigidity
+//! multipliers eliminated (the discrete null-space method with nodal reparametrisation of
+//! Betsch and Leyendecker, applied body by body; the joints stay constraints).
+//!
+//! A planar body's directors at t_{n+1} are d_{i,n+1} = R(φ) d_{i,n} (eq. 22 then holds for
+//! every φ), the turn parametrised by τ = tan(φ/2) (cos φ = (1 − τ²)/(1 + τ²),
+//! sin φ = 2τ/(1 + τ²): no trigonometric function in the iteration). Its rigidity rows' discrete Jacobian is G(q_{n+1/2}) (Sec. 3.2), whose null space
+//! on the directors is spanned by P = (J d_{1,n+1/2}, J d_{2,n+1/2}), J the quarter turn:
+//! Pᵀ Gᵀ = 0, so projecting the body's director rows of r_q on P removes the three rigidity
+//! multipliers, and [Pᵀ r_q = 0, the remaining rows] has the solutions of the full step. Every
+//! full unknown maps to one reduced unknown with a left weight (the projection, P) and a
+//! right weight (∂q_{n+1}/∂τ = 2/(1 + τ²) J d_{n+1}): the reduced Newton matrix is T_Lᵀ A T_R,
+//! the full assembly (without the eliminated constraints) through a sink that renames and
+//! scales entries, plus the turn of the projection, ∂(J d_{n+1/2})/∂τ · r_d =
+//! −Σ_i d_{i,n+1}·r_{d_i}/(1 + τ²) on each angle's diagonal: the exact derivative of the
+//! reduced residual. After convergence the rigidity multipliers are recovered from the
+//! director rows, so the solution carries every multiplier of the full step.
+
+use crate::math::linalg::Sink;
+use crate::model::System;
+use crate::model::bodies::planar::PlanarRotor;
+
+/// A full unknown that has no reduced counterpart (a rigidity multiplier).
+const DROPPED: usize = usize::MAX;
+
+/// One planar body whose orientation is reduced to an angle.
+#[derive(Debug, Clone, Copy)]
+struct Slot {
+    /// Full index of d1x (d1y, d2x, d2y follow).
+    directors: usize,
+    /// Reduced index of τ = tan(φ/2) of the turn R(φ) d_n.
+    angle: usize,
+    /// Full index of the first of the rigidity constraint's three multipliers.
+    multipliers: usize,
+}
+
+/// The map between the full unknowns [q_{n+1}, λ̄, μ] and the reduced ones.
+#[derive(Debug, Clone)]
+pub struct Reduction {
+    /// For each full unknown, its reduced index or [`DROPPED`].
+    index: Vec<usize>,
+    /// The unknowns kept as they are, as runs (full start, reduced start, length).
+    runs: Vec<(usize, usize, usize)>,
+    slots: Vec<Slot>,
+    /// Reduced coordinates (the unknowns before the multipliers).
+    coordinates: usize,
+    /// Reduced unknowns.
+    unknowns: usize,
+    /// Per reduced coordinate: 1/(2 M) of its row (the angle's mass is E1 + E2).
+    residual_scale: Vec<f64>,
+    /// Which constraints are eliminated rigidity constraints.
+    eliminated: Vec<bool>,
+}
+
+/// The full unknowns and residual at one reduced point, and the weights of its map.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// Full unknowns [q_{n+1}, λ̄, μ].
+    pub x: Vec<f64>,
+    /// Full residual at `x`, without the eliminated constraints' rows and forces.
+    pub r: Vec<f64>,
+    left: Vec<f64>,
+    right: Vec<f64>,
+    /// The reduced point `x` and `r` belong to (empty before the first evaluation).
+    at: Vec<f64>,
+}
+
+/// d turned by the angle with cosine `c` and sine `s`.
+fn turn((c, s): (f64, f64), d: [f64; 2]) -> [f64; 2] {
+    [c * d[0] - s * d[1], s * d[0] + c * d[1]]
+}
+
+impl Reduction {
+    /// The reduction of `system`'s planar rotors, `None` without any; `row_of(k)` is the first
+    /// row of constraint k, `residual_scale` the full coordinates' 1/(2 M).
+    pub fn new(
+        system: &System,
+        row_of: impl Fn(usize) -> usize,
+        residual_scale: &[f64],
+    ) -> Option<Self> {
+        if system.rotors.is_empty() {
+            return None;
+        }
+        let n = system.dim();
+        let m = system.constraint_count();
+        let full = n + m + system.actuators.len();
+        let mut eliminated = vec![false; system.constraints.len()];
+        let mut rotor_at = vec![None; n];
+        for (k, r) in system.rotors.iter().enumerate() {
+            eliminated[r.rigidity] = true;
+            rotor_at[r.directors] = Some(k);
+        }
+        let mut index = vec![DROPPED; full];
+        let mut slots = Vec::with_capacity(system.rotors.len());
+        let mut scale = Vec::new();
+        let mut next = 0;
+        let mut i = 0;
+        while i < n {
+            if let Some(k) = rotor_at[i] {
+                let r: &PlanarRotor = &system.rotors[k];
+                index[i..i + 4].fill(next);
+                slots.push(Slot {
+                    directors: i,
+                    angle: next,
+                    multipliers: n + row_of(r.rigidity),
+                });
+                // The angle's row is Σ J d_mid · r_d: its mass is E1 + E2.
+                let inertia = 1.0 / (2.0 * residual_scale[i]) + 1.0 / (2.0 * residual_scale[i + 2]);
+                scale.push(1.0 / (2.0 * inertia));
+                i += 4;
+            } else {
+                index[i] = next;
+                scale.push(residual_scale[i]);
+                i += 1;
+            }
+            next += 1;
+        }
+        let coordinates = next;
+        let mut row = 0;
+        for (c, &gone) in system.constraints.iter().zip(&eliminated) {
+            if !gone {
+                for k in 0..c.rows() {
+                    index[n + row + k] = next + k;
+                }
+                next += c.rows();
+            }
+            row += c.rows();
+        }
+        for slot in index[n + m..].iter_mut() {
+            *slot = next;
+            next += 1;
+        }
+        let runs = kept_runs(&index, &slots);
+        Some(Self {
+            index,
+            runs,
+            slots,
+            coordinates,
+            unknowns: next,
+            residual_scale: scale,
+            eliminated,
+        })
+    }
+
+    /// Number of reduced unknowns.
+    pub fn unknowns(&self) -> usize {
+        self.unknowns
+    }
+
+    /// Number of reduced coordinates (the rows scaled as momentum rows).
+    pub fn coordinates(&self) -> usize {
+        self.coordinates
+    }
+
+    /// 1/(2 M) of each reduced coordinate's row.
+    pub fn residual_scale(&self) -> &[f64] {
+        &self.residual_scale
+    }
+
+    /// Whether constraint `k` is eliminated.
+    pub fn eliminates(&self, k: usize) -> bool {
+        self.eliminated[k]
+    }
+
+    /// The frame of a step from the full guess `x` (whose rigidity multipliers are kept for
+    /// the Newton matrix) and the reduced guess: τ of the turn of d_{1,n} towards the guessed
+    /// d_{1,n+1}, tan(φ/2) = sin φ/(1 + cos φ).
+    pub fn start(&self, q0: &[f64], x: Vec<f64>) -> (Frame, Vec<f64>) {
+        let mut u = vec![0.0; self.unknowns];
+        for &(f, r, len) in &self.runs {
+            u[r..r + len].copy_from_slice(&x[f..f + len]);
+        }
+        for slot in &self.slots {
+            let (d0, d) = (&q0[slot.directors..], &x[slot.directors..]);
+            let (c, s) = (d0[0] * d[0] + d0[1] * d[1], d0[0] * d[1] - d0[1] * d[0]);
+            u[slot.angle] = s / (c.hypot(s) + c);
+        }
+        let full = x.len();
+        let frame = Frame {
+            r: vec![0.0; full],
+            x,
+            left: vec![1.0; full],
+            right: vec![1.0; full],
+            at: Vec::new(),
+        };
+        (frame, u)
+    }
+
+    /// Sets the frame's full unknowns and weights to the reduced point `u`: d_{n+1} = R(φ) d_n,
+    /// left weights J d_{n+1/2}, right weights 2/(1 + τ²) J d_{n+1}.
+    pub fn expand(&self, q0: &[f64], u: &[f64], frame: &mut Frame) {
+        for &(f, r, len) in &self.runs {
+            frame.x[f..f + len].copy_from_slice(&u[r..r + len]);
+        }
+        for s in &self.slots {
+            let tau = u[s.angle];
+            let w = 2.0 / (1.0 + tau * tau);
+            let cs = (w - 1.0, w * tau);
+            for d in [s.directors, s.directors + 2] {
+                let old = [q0[d], q0[d + 1]];
+                let new = turn(cs, old);
+                frame.x[d..d + 2].copy_from_slice(&new);
+                let mid = [0.5 * (old[0] + new[0]), 0.5 * (old[1] + new[1])];
+                frame.left[d..d + 2].copy_from_slice(&[-mid[1], mid[0]]);
+                frame.right[d..d + 2].copy_from_slice(&[-w * new[1], w * new[0]]);
+            }
+        }
+    }
+
+    /// Marks the frame's residual as evaluated at `u`.
+    pub fn evaluated(&self, u: &[f64], frame: &mut Frame) {
+        frame.at.clear();
+        frame.at.extend_from_slice(u);
+    }
+
+    /// Whether the frame's residual was evaluated at `u`.
+    pub fn holds(&self, u: &[f64], frame: &Frame) -> bool {
+        frame.at == u
+    }
+
+    /// The reduced residual T_Lᵀ r of the frame's full residual into `out`.
+    pub fn project(&self, frame: &Frame, out: &mut [f64]) {
+        for &(f, r, len) in &self.runs {
+            out[r..r + len].copy_from_slice(&frame.r[f..f + len]);
+        }
+        for s in &self.slots {
+            let d = s.directors;
+            out[s.angle] = (d..d + 4).map(|i| frame.left[i] * frame.r[i]).sum();
+        }
+    }
+
+    /// Writes the rigidity multipliers that balance the frame's director rows,
+    /// f_{d1} + λ1 d1 + λ3 d2 = 0 and f_{d2} + λ2 d2 + λ3 d1 = 0 at the mid-point (d1 ⟂ d2
+    /// there, |d1| = |d2|), into the frame's full unknowns.
+    pub fn recover_multipliers(&self, frame: &mut Frame) {
+        for s in &self.slots {
+            let d = s.directors;
+            // J d_mid = (−m_y, m_x) is the left weight, so m = (left_y, −left_x).
+            let mid = |k: usize| [frame.left[k + 1], -frame.left[k]];
+            let (m1, m2) = (mid(d), mid(d + 2));
+            let (f1, f2) = (&frame.r[d..d + 2], &frame.r[d + 2..d + 4]);
+            let dot = |a: [f64; 2], b: &[f64]| a[0] * b[0] + a[1] * b[1];
+            let size = dot(m1, &m1);
+            let l = s.multipliers;
+            frame.x[l] = -dot(m1, f1) / size;
+            frame.x[l + 1] = -dot(m2, f2) / dot(m2, &m2);
+            frame.x[l + 2] = -(dot(m2, f1) + dot(m1, f2)) / (size + dot(m2, &m2));
+        }
+    }
+
+    /// Adds the turn of the projection, −Σ_i d_{i,n+1}·r_{d_i}/(1 + τ²), to each angle's
+    /// diagonal, from the frame's residual (evaluated at `u`).
+    pub fn add_curvature(&self, u: &[f64], frame: &Frame, sink: &mut dyn Sink) {
+        for s in &self.slots {
+            let tau = u[s.angle];
+            let d = s.directors;
+            let turn: f64 = (d..d + 4).map(|i| frame.x[i] * frame.r[i]).sum();
+            sink.add(s.angle, s.angle, -turn / (1.0 + tau * tau));
+        }
+    }
+
+    /// The sink that takes the full Newton matrix's entries to the reduced one.
+    pub fn sink<'a>(&'a self, frame: &'a Frame, inner: &'a mut dyn Sink) -> ReducedSink<'a> {
+        ReducedSink {
+            inner,
+            index: &self.index,
+            left: &frame.left,
+            right: &frame.right,
+        }
+    }
+}
+
+/// Adds left_i right_j A_ij at (index_i, index_j), dropping eliminated rows and columns.
+pub struct ReducedSink<'a> {
+    inner: &'a mut dyn Sink,
+    index: &'a [usize],
+    left: &'a [f64],
+    right: &'a [f64],
+}
+
+impl Sink for ReducedSink<'_> {
+    fn add(&mut self, row: usize, col: usize, value: f64) {
+        let (i, j) = (self.index[row], self.index[col]);
+        if i != DROPPED && j != DROPPED {
+            self.inner
+                .add(i, j, self.left[row] * self.right[col] * value);
+        }
+    }
+}
+
+/// The full unknowns that map one to one (neither a rotor's directors nor dropped), as runs
+/// of consecutive indices on both sides.
+fn kept_runs(index: &[usize], slots: &[Slot]) -> Vec<(usize, usize, usize)> {
+    let mut turned = vec![false; index.len()];
+    for s in slots {
+        turned[s.directors..s.directors + 4].fill(true);
+    }
+    let mut runs: Vec<(usize, usize, usize)> = Vec::new();
+    for (i, &k) in index.iter().enumerate() {
+        if k == DROPPED || turned[i] {
+            continue;
+        }
+        match runs.last_mut() {
+            Some((f, r, len)) if *f + *len == i && *r + *len == k => *len += 1,
+            _ => runs.push((i, k, 1)),
+        }
+    }
+    runs
+}

@@ -1,0 +1,156 @@
+//! The reduced step (each planar body's orientation as one angle, its rigidity multipliers
+//! eliminated, `crate::scheme::reduced`): its Newton matrix is the derivative of its residual,
+//! and its solution solves the full step equations, the recovered rigidity multipliers with
+//! it.
+
+mod common;
+
+use common::*;
+use servodyn::math::linalg::{DenseMatrix, SolverKind};
+use servodyn::scheme::bem::{BemStepper, NewtonSettings, StepStart};
+
+#[test]
+fn the_reduced_newton_matrix_is_the_derivative_of_the_reduced_residual() {
+    let s = from_text(KITCHEN_SINK);
+    let sys = &s.mechanism.system;
+    let (n, m) = (sys.dim(), sys.constraint_count());
+    let stepper = BemStepper::new(sys, s.newton);
+    let red = stepper.reduction().expect("planar bodies are reduced");
+    let size = red.unknowns();
+    assert!(size < n + m, "{size} reduced unknowns of {}", n + m);
+    let mut rng = Rng::new(5);
+    for sample in 0..20 {
+        let (q0, v0, x) = random_step_point(&mut rng, (n, m), 0.5);
+        let start = step_start(0.3, &q0, &v0);
+        let (frame, u) = red.start(&q0, x);
+        let mut frame = Some(frame);
+        let mut a = DenseMatrix::zeros(size, size);
+        stepper.iteration_matrix(&start, &u, &mut frame, &mut a);
+        let scale = a.data.iter().fold(1.0_f64, |s, v| s.max(v.abs()));
+        for j in 0..size {
+            let h = 1e-6 * (1.0 + u[j].abs());
+            let residual = |shift: f64| {
+                let mut y = u.clone();
+                y[j] += shift;
+                let mut r = vec![0.0; size];
+                stepper.iteration_residual(&start, &y, &mut r, &mut frame.clone());
+                r
+            };
+            let (rp, rm) = (residual(h), residual(-h));
+            for i in 0..size {
+                let fd = (rp[i] - rm[i]) / (2.0 * h);
+                assert!(
+                    (a.get(i, j) - fd).abs() <= 1e-7 * scale,
+                    "sample {sample}: entry ({i}, {j}): analytic {} vs finite difference {fd}",
+                    a.get(i, j)
+                );
+            }
+        }
+    }
+}
+
+fn max_abs_of(x: &[f64]) -> f64 {
+    x.iter().fold(0.0_f64, |m, v| m.max(v.abs()))
+}
+
+/// From the middle of every shipped run with planar bodies: one reduced step and one full
+/// step (dense LU, full Newton) from the same start and guesses. The reduced solution, its
+/// recovered rigidity multipliers included, makes the full residual vanish to round-off, and
+/// agrees with the full step's solution (at a torque limit, where both take the limited
+/// step, only the latter).
+#[test]
+fn the_reduced_step_solves_the_full_step() {
+    let mut checked = 0;
+    for entry in std::fs::read_dir(manifest_path("trajectories")).unwrap() {
+        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+        if !name.ends_with(".toml") {
+            continue;
+        }
+        let s = shipped(&name, &[]);
+        let sys = &s.mechanism.system;
+        let reduced = BemStepper::new(sys, s.newton);
+        if reduced.reduction().is_none() {
+            continue;
+        }
+        let traj = run(&s);
+        let k = traj.len() / 2;
+        let (q0, v0) = (&traj.q[k], &traj.v[k]);
+        let start = StepStart {
+            step: k + 1,
+            t: s.grid.time(k),
+            dt: s.grid.dt,
+            q: q0,
+            v: v0,
+        };
+        let guess: Vec<f64> = q0.iter().zip(v0).map(|(q, v)| q + s.grid.dt * v).collect();
+        let lambda = &traj.lambda[k];
+        let mu = &traj.torques[k - 1];
+        let full_settings = NewtonSettings {
+            reduce: false,
+            solver: SolverKind::Dense,
+            reuse_across_steps: false,
+            ..s.newton
+        };
+        let mut full = BemStepper::new(sys, full_settings);
+        let mut reduced = reduced;
+        let a = reduced.step(&start, &guess, lambda, mu).unwrap();
+        let b = full.step(&start, &guess, lambda, mu).unwrap();
+        let x: Vec<f64> = a.q.iter().chain(&a.lambda).chain(&a.mu).copied().collect();
+        let residual = full.scaled_norm(&start, &full.residual(&start, &x));
+        let level = max_abs_of(&a.q).max(1.0);
+        // A drive at its torque limit leaves its servo equation (the box QP's step).
+        let limited = a.saturated.iter().any(|&s| s);
+        assert!(
+            limited || residual <= 1e-13 * level,
+            "{name}: the reduced solution leaves the full residual at {residual:e}"
+        );
+        let gap = |x: &[f64], y: &[f64]| {
+            x.iter()
+                .zip(y)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+        };
+        assert!(gap(&a.q, &b.q) <= 1e-13 * level, "{name}: q");
+        let (l, t) = (max_abs_of(&b.lambda), max_abs_of(&b.mu));
+        assert!(gap(&a.lambda, &b.lambda) <= 1e-8 * l.max(1.0), "{name}: λ");
+        assert!(gap(&a.mu, &b.mu) <= 1e-8 * t.max(1.0), "{name}: μ");
+        // The rigidity constraints hold exactly along the reduced run.
+        assert!(traj.max_constraint_violation() <= 1e-13, "{name}");
+        eprintln!(
+            "{name}: full residual of the reduced solution {residual:.1e}, |Δq| {:.1e}, |Δλ|/|λ| {:.1e}",
+            gap(&a.q, &b.q),
+            gap(&a.lambda, &b.lambda) / l.max(1.0)
+        );
+        checked += 1;
+    }
+    assert!(checked >= 4, "{checked} shipped runs with planar bodies");
+}
+
+#[test]
+fn the_newton_table_turns_the_reduction_off() {
+    let text = std::fs::read_to_string(manifest_path("trajectories/pendulum.toml")).unwrap();
+    let on = from_text(&text);
+    assert!(on.newton.reduce);
+    let off = from_text(&format!("{text}\n[newton]\nreduce = false\n"));
+    let stepper = BemStepper::new(&off.mechanism.system, off.newton);
+    assert!(stepper.reduction().is_none());
+    // The run is the same either way, to round-off.
+    let (a, b) = (run(&on), run(&off));
+    let gap =
+        a.q.iter()
+            .flatten()
+            .zip(b.q.iter().flatten())
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+    assert!(gap <= 1e-12, "{gap}");
+    let bad = servodyn::scenario::from_str(
+        &format!("{text}\n[newton]\nreduce = \"yes\"\n"),
+        "bad.toml",
+        &[],
+    );
+    let message = bad.err().expect("a string is not a boolean").to_string();
+    assert!(
+        message.contains("bad.toml") && message.contains("reduce"),
+        "{message}"
+    );
+}
