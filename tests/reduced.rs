@@ -22,8 +22,8 @@ fn the_reduced_newton_matrix_is_the_derivative_of_the_reduced_residual() {
     for sample in 0..20 {
         let (q0, v0, x) = random_step_point(&mut rng, (n, m), 0.5);
         let start = step_start(0.3, &q0, &v0);
-        let (frame, u) = red.start(&q0, x);
-        let mut frame = Some(frame);
+        let mut frame = None;
+        let u = red.start(&q0, [&x[..n], &x[n..], &[]], &mut frame);
         let mut a = DenseMatrix::zeros(size, size);
         stepper.iteration_matrix(&start, &u, &mut frame, &mut a);
         let scale = a.data.iter().fold(1.0_f64, |s, v| s.max(v.abs()));
@@ -153,4 +153,48 @@ fn the_newton_table_turns_the_reduction_off() {
         message.contains("bad.toml") && message.contains("reduce"),
         "{message}"
     );
+}
+
+/// On the bench chain (no friction, no drives) the joint angles leave the iteration: five
+/// unknowns per link remain (x, y, τ and a revolute joint's two multipliers), and the run,
+/// angles included, is the full step's to round-off. A joint with friction keeps its angle.
+#[test]
+fn angles_nothing_acts_on_leave_the_iteration_and_follow_their_constraint() {
+    let links = 5;
+    let s = from_text(&servodyn::bench::chain_scenario(links, 2000, 1e-3));
+    let sys = &s.mechanism.system;
+    let stepper = BemStepper::new(sys, s.newton);
+    assert_eq!(stepper.reduction().unwrap().unknowns(), 5 * links);
+    let full = NewtonSettings {
+        reduce: false,
+        solver: SolverKind::Dense,
+        ..s.newton
+    };
+    let m = &s.mechanism;
+    let a = run(&s);
+    let b =
+        servodyn::scheme::simulate::simulate(&m.system, m.q0.clone(), m.v0.clone(), s.grid, full)
+            .unwrap();
+    let gap =
+        a.q.iter()
+            .flatten()
+            .zip(b.q.iter().flatten())
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+    let angles: Vec<usize> = m.coordinates.iter().map(|c| c.coordinate).collect();
+    let turned = a.q.iter().map(|q| q[angles[1]].abs()).fold(0.0, f64::max);
+    eprintln!("chain of {links}: max |Δq| {gap:.1e}, joint 2 turns up to {turned:.2} rad");
+    assert!(turned > 0.1, "the joints move ({turned})");
+    assert!(gap <= 1e-12 * max_abs_of(&a.q.concat()), "{gap}");
+    assert!(a.max_abs_residual() <= 1e-13 * a.energy_scale());
+    assert!(a.max_constraint_violation() <= 1e-13);
+    // Friction on the first joint keeps its angle (and only it) in the iteration.
+    let text = servodyn::bench::chain_scenario(links, 10, 1e-3).replacen(
+        "angle_deg = 45.0\n",
+        "angle_deg = 45.0\nfriction = { law = \"viscous\", d = 0.5 }\n",
+        1,
+    );
+    let s = from_text(&text);
+    let stepper = BemStepper::new(&s.mechanism.system, s.newton);
+    assert_eq!(stepper.reduction().unwrap().unknowns(), 5 * links + 2);
 }

@@ -9,7 +9,7 @@ mod common;
 
 use common::*;
 use servodyn::bench::chain_scenario;
-use servodyn::math::linalg::SolverKind;
+use servodyn::math::linalg::{CHORD_LIMIT, SolverKind};
 use servodyn::scheme::bem::NewtonSettings;
 use servodyn::scheme::predictor::Guess;
 use servodyn::scheme::simulate::{Trajectory, simulate};
@@ -160,10 +160,26 @@ fn a_long_chain_on_the_sparse_path_conserves_energy() {
     assert!(traj.max_abs_residual() <= 1e-12 * e);
     assert!(drift <= 1e-10 * e);
     assert!(traj.max_constraint_violation() <= 1e-10);
+}
+
+/// Above `CHORD_LIMIT` unknowns factorisations are kept across steps as chord matrices; the
+/// chord iterations converge to the same energy balance.
+#[test]
+fn chord_matrices_kept_across_steps_keep_the_energy_balance() {
+    let links = CHORD_LIMIT / 5 + 1;
+    let s = from_text(&chain_scenario(links, 300, 1e-3));
+    let traj = run(&s);
+    let e = traj.energy_scale();
+    eprintln!(
+        "{links}-link chain: max |R_n| / E = {:.2e}",
+        traj.max_abs_residual() / e
+    );
+    assert!(traj.max_abs_residual() <= 1e-12 * e);
+    assert!(traj.max_constraint_violation() <= 1e-10);
     let factorisations: usize = traj.factorisations.iter().sum();
     assert!(
-        factorisations < traj.len(),
-        "the sparse path reuses factorisations ({factorisations} for {} steps)",
+        factorisations < traj.len() / 2,
+        "chord matrices are kept ({factorisations} factorisations for {} steps)",
         traj.len()
     );
 }

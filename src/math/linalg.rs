@@ -225,12 +225,14 @@ impl SolverKind {
 /// Up to this many unknowns the sparse Newton matrix is factorised afresh at the first
 /// iteration of every step (full Newton: one iteration per step on the chain); above, its
 /// factorisation is kept across steps as a chord matrix while it contracts the residual
-/// tenfold per iteration. From valgrind's instruction counts of `servodyn bench --one N` (the
-/// reduced step, [`crate::scheme::reduced`]): the chain N = 3 (21 unknowns) costs 47.1k
-/// instructions per step afresh against 46.7k as a chord (fresh matrices keep small runs at
-/// one iteration per step and away from chord tolerances), the chain N = 10 (70 unknowns)
-/// 154k afresh against 131k.
-pub const CHORD_LIMIT: usize = 60;
+/// tenfold per iteration. On the reduced step ([`crate::scheme::reduced`]) a fresh
+/// factorisation costs little more than the chord's extra iterations save: valgrind's
+/// instruction counts of `servodyn bench --one N` give 26.9k afresh against 34.6k as a chord
+/// at N = 3 (15 unknowns), 80.4k against 88.6k at N = 10, 237k against 247k at N = 30, and
+/// at N = 1000 (5000 unknowns) a fresh step takes 525-547 µs against 611-650 µs as a chord
+/// (three runs each, alternated). The limit keeps chord matrices for larger systems, where
+/// fill and ordering may make factorisations dearer than on these chains.
+pub const CHORD_LIMIT: usize = 10_000;
 
 /// The Newton matrix of a step: assembled through a [`Sink`], factorised, solved.
 pub trait NewtonMatrix {

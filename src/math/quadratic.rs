@@ -313,6 +313,69 @@ impl QuadraticBank {
         )
     }
 
+    /// ∇f_k(q) of functions `first + k` as rows `row + k` of a matrix, k < `count`, as
+    /// [`Quadratic::add_gradient_row`] gives them (the packed terms stream from one array).
+    pub fn add_gradient_rows<Q: Coords + ?Sized>(
+        &self,
+        (first, count): (usize, usize),
+        q: &Q,
+        row: usize,
+        sink: &mut dyn Sink,
+    ) {
+        for k in 0..count {
+            let (_, linear, bilinear) = self.terms(first + k);
+            for &(i, g) in linear {
+                sink.add(row + k, i, g);
+            }
+            for &(i, j, h) in bilinear {
+                sink.add(row + k, i, h * q.at(j));
+                sink.add(row + k, j, h * q.at(i));
+            }
+        }
+    }
+
+    /// ∇f_k(q) of functions `first + k` as columns `col + k`, k < `count`, as
+    /// [`Quadratic::add_gradient_col`] gives them.
+    pub fn add_gradient_cols<Q: Coords + ?Sized>(
+        &self,
+        (first, count): (usize, usize),
+        q: &Q,
+        col: usize,
+        sink: &mut dyn Sink,
+    ) {
+        for k in 0..count {
+            let (_, linear, bilinear) = self.terms(first + k);
+            for &(i, g) in linear {
+                sink.add(i, col + k, g);
+            }
+            for &(i, j, h) in bilinear {
+                sink.add(i, col + k, h * q.at(j));
+                sink.add(j, col + k, h * q.at(i));
+            }
+        }
+    }
+
+    /// Σ_k (s w_k) ∇²f_k of functions `first + k` with weights `w` and scale `s`, as
+    /// [`Quadratic::add_hessian`] gives them.
+    pub fn add_hessians(&self, first: usize, (w, s): (&[f64], f64), sink: &mut dyn Sink) {
+        for (k, &wk) in w.iter().enumerate() {
+            let wk = s * wk;
+            let (_, _, bilinear) = self.terms(first + k);
+            for &(i, j, h) in bilinear {
+                sink.add(i, j, wk * h);
+                sink.add(j, i, wk * h);
+            }
+        }
+    }
+
+    /// Function `f` at q.
+    pub fn value(&self, f: usize, q: &[f64]) -> f64 {
+        let (constant, linear, bilinear) = self.terms(f);
+        let linear: f64 = linear.iter().map(|&(k, g)| g * q[k]).sum();
+        let bilinear: f64 = bilinear.iter().map(|&(i, j, h)| h * q[i] * q[j]).sum();
+        constant + linear + bilinear
+    }
+
     /// Function `f` at q_n and q_{n+1}, and `w ∇f(q_{n+1/2})` added into `out`, as
     /// [`Quadratic::values_and_add_mid_gradient`] gives it.
     pub fn values_and_add_mid_gradient(

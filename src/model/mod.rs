@@ -95,6 +95,11 @@ pub trait Potential: Send + Sync {
     fn add_discrete_gradient(&self, q0: &[f64], q1: &[f64], out: &mut [f64]);
     /// Adds ∂∇̄V(q_n, q_{n+1})/∂q_{n+1}.
     fn add_discrete_gradient_derivative(&self, q0: &[f64], q1: &[f64], sink: &mut dyn Sink);
+    /// The coordinates the element depends on, if it knows them (`None`: possibly all), so
+    /// that the step may leave out coordinates nothing acts on ([`crate::scheme::reduced`]).
+    fn coordinates(&self) -> Option<Vec<usize>> {
+        None
+    }
 }
 
 /// Dissipative generalised forces of a step, e.g. viscous joint friction (eqs. 25-27).
@@ -107,6 +112,11 @@ pub trait Dissipative: Send + Sync {
     fn add_force_derivative(&self, q0: &[f64], q1: &[f64], dt: f64, sink: &mut dyn Sink);
     /// Energy dissipated over the step, ΔD = −F_D·(q_{n+1} − q_n) ≥ 0, computed exactly.
     fn dissipation(&self, q0: &[f64], q1: &[f64], dt: f64) -> f64;
+    /// The coordinates the element depends on, if it knows them (`None`: possibly all), so
+    /// that the step may leave out coordinates nothing acts on ([`crate::scheme::reduced`]).
+    fn coordinates(&self) -> Option<Vec<usize>> {
+        None
+    }
 }
 
 /// Prescribed generalised forces (joint torques, driving forces) acting over a step.
@@ -117,6 +127,11 @@ pub trait Input: Send + Sync {
     fn add_force(&self, t_mid: f64, q0: &[f64], q1: &[f64], out: &mut [f64]);
     /// Adds ∂F_in/∂q_{n+1}; prescribed forces do not depend on q.
     fn add_force_derivative(&self, _t_mid: f64, _q0: &[f64], _q1: &[f64], _sink: &mut dyn Sink) {}
+    /// The coordinates the element depends on, if it knows them (`None`: possibly all), so
+    /// that the step may leave out coordinates nothing acts on ([`crate::scheme::reduced`]).
+    fn coordinates(&self) -> Option<Vec<usize>> {
+        None
+    }
 }
 
 /// An input shared with its owner (who reads it after the run, as `servodyn track` its
@@ -132,6 +147,10 @@ impl<T: Input + ?Sized> Input for std::sync::Arc<T> {
 
     fn add_force_derivative(&self, t_mid: f64, q0: &[f64], q1: &[f64], sink: &mut dyn Sink) {
         (**self).add_force_derivative(t_mid, q0, q1, sink);
+    }
+
+    fn coordinates(&self) -> Option<Vec<usize>> {
+        (**self).coordinates()
     }
 }
 

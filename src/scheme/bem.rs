@@ -33,7 +33,7 @@ use crate::math::linalg::{
     DenseMatrix, FaerDenseLu, LinearSolver, NewtonMatrix, Offset, Sink, SolverKind, Transposed,
     newton_matrix,
 };
-use crate::math::quadratic::QuadraticBank;
+use crate::math::quadratic::{Mid, QuadraticBank};
 use crate::model::System;
 use crate::model::joints::angle::product_step_residual;
 use crate::scheme::predictor::Guess;
@@ -201,6 +201,8 @@ pub struct BemStepper<'s> {
     segments: Vec<Segment>,
     /// The reduced unknowns of the Newton iteration, if the step is reduced.
     reduction: Option<Reduction>,
+    /// The reduced iteration's frame, kept between steps.
+    frame: Option<Frame>,
 }
 
 /// The rows of one constraint, and where its functions are in the bank if they are packed
@@ -284,6 +286,7 @@ impl<'s> BemStepper<'s> {
             constraints: system.constraint_count(),
             servo_rows: system.servo_count(),
             reduction,
+            frame: None,
         }
     }
 
@@ -422,6 +425,16 @@ impl<'s> BemStepper<'s> {
                 continue;
             }
             let l = &lambda[row..row + c.rows()];
+            if let Packed::Rows(first) = segment.packed {
+                // The packed terms, as the constraint's own methods give them (G(q_n, q_{n+1})
+                // = G(q_{n+1/2}), ∂(Gᵀλ)/∂q_{n+1} = ½ Σ λ_k ∇²Φ_k), from one array.
+                let functions = (first, segment.rows);
+                self.bank.add_hessians(first, (l, 0.5), a);
+                self.bank
+                    .add_gradient_cols(functions, &Mid(q0, q1), n + row, a);
+                self.bank.add_gradient_rows(functions, q1, n + row, a);
+                continue;
+            }
             c.discrete_jacobian_transpose_derivative(q0, q1, l, a);
             c.discrete_jacobian(
                 q0,
@@ -528,14 +541,39 @@ impl<'s> BemStepper<'s> {
             self.iteration_residual(start, x, &mut scratch, frame);
         }
         let f = frame.as_mut().expect("a reduced step has a frame");
+        let bank = &self.bank;
+        red.close_angles(f, |k, q1| match self.segments[k].packed {
+            Packed::Product { a, .. } => (bank.value(a, q1), bank.value(a + 1, q1)),
+            _ => unreachable!("a left-out angle is packed as a product"),
+        });
         red.recover_multipliers(f);
-        let n = sizes.0;
+        self.eliminated_values(f);
+        StepSolution::from_unknowns(start, &f.x, sizes, free, counts, (norm, &f.r))
+    }
+
+    /// Φ(q_{n+1}) of the eliminated constraints into their rows of the frame's residual, from
+    /// the packed bank where they are there.
+    fn eliminated_values(&self, f: &mut Frame) {
+        let n = self.system.dim();
+        let (q1, bank) = (&f.x[..n], &self.bank);
         for (c, s) in self.system.constraints.iter().zip(&self.segments) {
-            if s.eliminated {
-                c.value(&f.x[..n], &mut f.r[n + s.row..n + s.row + s.rows]);
+            if !s.eliminated {
+                continue;
+            }
+            let rows = &mut f.r[n + s.row..n + s.row + s.rows];
+            match s.packed {
+                Packed::Rows(first) => {
+                    for (k, v) in rows.iter_mut().enumerate() {
+                        *v = bank.value(first + k, q1);
+                    }
+                }
+                Packed::Product { theta, a } => {
+                    let (s1, c1) = q1[theta].sin_cos();
+                    rows[0] = bank.value(a, q1) * s1 - bank.value(a + 1, q1) * c1;
+                }
+                Packed::No => c.value(q1, rows),
             }
         }
-        StepSolution::from_unknowns(start, &f.x, sizes, free, counts, (norm, &f.r))
     }
 
     /// Solves one step from the guesses for q_{n+1}, λ̄ and μ. With torque limits, the
@@ -659,20 +697,29 @@ impl<'s> BemStepper<'s> {
         lambda_guess: &[f64],
         mu_guess: &[f64],
     ) -> Result<StepSolution, StepError> {
-        let full: Vec<f64> = q_guess
-            .iter()
-            .chain(lambda_guess)
-            .chain(mu_guess)
-            .copied()
-            .collect();
-        // The iteration's unknowns: the full ones, or the reduced ones and their frame.
-        let (mut frame, mut x, n) = match &self.reduction {
-            Some(red) => {
-                let (f, u) = red.start(start.q, full);
-                (Some(f), u, red.coordinates())
-            }
-            None => (None, full, self.system.dim()),
+        // The iteration's unknowns: the full ones, or the reduced ones and their frame (kept
+        // from step to step: on long chains its full-length vectors are most of a step's
+        // memory traffic).
+        let guesses = [q_guess, lambda_guess, mu_guess];
+        let mut frame = self.frame.take();
+        let (x, n) = match &self.reduction {
+            Some(red) => (red.start(start.q, guesses, &mut frame), red.coordinates()),
+            None => (guesses.concat(), self.system.dim()),
         };
+        let result = self.newton_iteration(start, x, n, &mut frame);
+        self.frame = frame;
+        result
+    }
+
+    /// Newton's method on the step equations from the iteration's unknowns `x` (the first `n`
+    /// of them coordinates) and their frame.
+    fn newton_iteration(
+        &mut self,
+        start: &StepStart,
+        mut x: Vec<f64>,
+        n: usize,
+        frame: &mut Option<Frame>,
+    ) -> Result<StepSolution, StepError> {
         let scale = |x: &[f64]| x[..n].iter().fold(1.0_f64, |m, v| m.max(v.abs()));
         let fail = |iterations, residual, reason: &str| {
             StepError::at(start, iterations, residual, reason.to_string())
@@ -685,7 +732,7 @@ impl<'s> BemStepper<'s> {
             ));
         }
         let mut r = vec![0.0; x.len()];
-        self.iteration_residual(start, &x, &mut r, &mut frame);
+        self.iteration_residual(start, &x, &mut r, frame);
         let mut norm = self.iterate_norm(start, &r);
         // The trial point of the line search and its residual.
         let (mut trial, mut rt) = (x.clone(), r.clone());
@@ -713,7 +760,7 @@ impl<'s> BemStepper<'s> {
             let level = scale(&x);
             if self.stops(norm, previous, last_fresh, level) {
                 let counts = (iteration, factorisations);
-                return Ok(self.converged(start, (&x, &r), &mut frame, counts, norm));
+                return Ok(self.converged(start, (&x, &r), frame, counts, norm));
             }
             if iteration == self.settings.max_iterations {
                 break;
@@ -730,7 +777,7 @@ impl<'s> BemStepper<'s> {
             last_fresh = refactor;
             let dx = self.newton_direction(
                 start,
-                (&x, &r, &mut frame),
+                (&x, &r, frame),
                 refactor,
                 (&mut factored, &mut factorisations, &mut last_fresh),
             );
@@ -748,7 +795,7 @@ impl<'s> BemStepper<'s> {
             let nt = self.newton_line_search(
                 start,
                 (&x, &mut dx),
-                (&mut trial, &mut rt, &mut frame),
+                (&mut trial, &mut rt, frame),
                 (norm, level),
                 &mut accelerated,
             );

@@ -15,6 +15,12 @@
 //! −Σ_i d_{i,n+1}·r_{d_i}/(1 + τ²) on each angle's diagonal: the exact derivative of the
 //! reduced residual. After convergence the rigidity multipliers are recovered from the
 //! director rows, so the solution carries every multiplier of the full step.
+//!
+//! An augmented angle Θ (eq. 33) that nothing but its own constraint acts on (massless, no
+//! friction, load, drive, servo or other constraint on it) leaves the iteration with its
+//! multiplier: its row is G_ΘΘ ν = 0, so ν = 0 and its constraint does no work on the other
+//! rows, and after convergence Θ_{n+1} is the root of a sin Θ − b cos Θ = 0 nearest its guess,
+//! Θ = atan2(b, a) + kπ: what Newton's method on the full step converges to.
 
 use crate::math::linalg::Sink;
 use crate::model::System;
@@ -34,6 +40,17 @@ struct Slot {
     multipliers: usize,
 }
 
+/// An augmented angle left out of the iteration.
+#[derive(Debug, Clone, Copy)]
+struct Passive {
+    /// Index of Θ in q.
+    theta: usize,
+    /// Index of its constraint.
+    constraint: usize,
+    /// Full index of its multiplier.
+    multiplier: usize,
+}
+
 /// The map between the full unknowns [q_{n+1}, λ̄, μ] and the reduced ones.
 #[derive(Debug, Clone)]
 pub struct Reduction {
@@ -42,6 +59,7 @@ pub struct Reduction {
     /// The unknowns kept as they are, as runs (full start, reduced start, length).
     runs: Vec<(usize, usize, usize)>,
     slots: Vec<Slot>,
+    passive: Vec<Passive>,
     /// Reduced coordinates (the unknowns before the multipliers).
     coordinates: usize,
     /// Reduced unknowns.
@@ -78,13 +96,26 @@ impl Reduction {
         row_of: impl Fn(usize) -> usize,
         residual_scale: &[f64],
     ) -> Option<Self> {
-        if system.rotors.is_empty() {
+        let n = system.dim();
+        let passive: Vec<Passive> = passive_angles(system)
+            .into_iter()
+            .map(|(constraint, theta)| Passive {
+                theta,
+                constraint,
+                multiplier: n + row_of(constraint),
+            })
+            .collect();
+        if system.rotors.is_empty() && passive.is_empty() {
             return None;
         }
-        let n = system.dim();
         let m = system.constraint_count();
         let full = n + m + system.actuators.len();
         let mut eliminated = vec![false; system.constraints.len()];
+        let mut left_out = vec![false; n];
+        for p in &passive {
+            eliminated[p.constraint] = true;
+            left_out[p.theta] = true;
+        }
         let mut rotor_at = vec![None; n];
         for (k, r) in system.rotors.iter().enumerate() {
             eliminated[r.rigidity] = true;
@@ -96,6 +127,10 @@ impl Reduction {
         let mut next = 0;
         let mut i = 0;
         while i < n {
+            if left_out[i] {
+                i += 1;
+                continue;
+            }
             if let Some(k) = rotor_at[i] {
                 let r: &PlanarRotor = &system.rotors[k];
                 index[i..i + 4].fill(next);
@@ -135,6 +170,7 @@ impl Reduction {
             index,
             runs,
             slots,
+            passive,
             coordinates,
             unknowns: next,
             residual_scale: scale,
@@ -162,10 +198,25 @@ impl Reduction {
         self.eliminated[k]
     }
 
-    /// The frame of a step from the full guess `x` (whose rigidity multipliers are kept for
-    /// the Newton matrix) and the reduced guess: τ of the turn of d_{1,n} towards the guessed
-    /// d_{1,n+1}, tan(φ/2) = sin φ/(1 + cos φ).
-    pub fn start(&self, q0: &[f64], x: Vec<f64>) -> (Frame, Vec<f64>) {
+    /// The reduced guess from the guesses of q_{n+1}, λ̄ and μ, set into `frame` (made on
+    /// first use): τ of the turn of d_{1,n} towards the guessed d_{1,n+1},
+    /// tan(φ/2) = sin φ/(1 + cos φ).
+    pub fn start(&self, q0: &[f64], guesses: [&[f64]; 3], frame: &mut Option<Frame>) -> Vec<f64> {
+        let full = self.index.len();
+        let frame = frame.get_or_insert_with(|| Frame {
+            x: vec![0.0; full],
+            r: vec![0.0; full],
+            left: vec![1.0; full],
+            right: vec![1.0; full],
+            at: Vec::new(),
+        });
+        let mut offset = 0;
+        for g in guesses {
+            frame.x[offset..offset + g.len()].copy_from_slice(g);
+            offset += g.len();
+        }
+        frame.at.clear();
+        let x = &frame.x;
         let mut u = vec![0.0; self.unknowns];
         for &(f, r, len) in &self.runs {
             u[r..r + len].copy_from_slice(&x[f..f + len]);
@@ -175,15 +226,7 @@ impl Reduction {
             let (c, s) = (d0[0] * d[0] + d0[1] * d[1], d0[0] * d[1] - d0[1] * d[0]);
             u[slot.angle] = s / (c.hypot(s) + c);
         }
-        let full = x.len();
-        let frame = Frame {
-            r: vec![0.0; full],
-            x,
-            left: vec![1.0; full],
-            right: vec![1.0; full],
-            at: Vec::new(),
-        };
-        (frame, u)
+        u
     }
 
     /// Sets the frame's full unknowns and weights to the reduced point `u`: d_{n+1} = R(φ) d_n,
@@ -259,6 +302,19 @@ impl Reduction {
         }
     }
 
+    /// Sets each left-out angle to the root of its constraint nearest its guess, Θ =
+    /// atan2(b, a) + kπ with `ab(constraint, q_{n+1})` = (a, b), and its multiplier to zero.
+    pub fn close_angles(&self, frame: &mut Frame, ab: impl Fn(usize, &[f64]) -> (f64, f64)) {
+        for p in &self.passive {
+            let (a, b) = ab(p.constraint, &frame.x);
+            let alpha = b.atan2(a);
+            let guess = frame.x[p.theta];
+            let turns = ((guess - alpha) / std::f64::consts::PI).round();
+            frame.x[p.theta] = alpha + turns * std::f64::consts::PI;
+            frame.x[p.multiplier] = 0.0;
+        }
+    }
+
     /// The sink that takes the full Newton matrix's entries to the reduced one.
     pub fn sink<'a>(&'a self, frame: &'a Frame, inner: &'a mut dyn Sink) -> ReducedSink<'a> {
         ReducedSink {
@@ -306,4 +362,59 @@ fn kept_runs(index: &[usize], slots: &[Slot]) -> Vec<(usize, usize, usize)> {
         }
     }
     runs
+}
+
+/// Marks `coordinates` as acted on; `false` if the element does not know its coordinates.
+fn mark(touched: &mut [bool], coordinates: Option<Vec<usize>>) -> bool {
+    coordinates
+        .map(|c| c.into_iter().for_each(|k| touched[k] = true))
+        .is_some()
+}
+
+/// The augmented angles (constraint, Θ) that nothing but their own constraint acts on: none
+/// if an element does not say which coordinates it acts on.
+fn passive_angles(system: &System) -> Vec<(usize, usize)> {
+    let mut touched = vec![false; system.dim()];
+    let known = system
+        .potentials
+        .iter()
+        .all(|p| mark(&mut touched, p.coordinates()))
+        && system
+            .dissipators
+            .iter()
+            .all(|d| mark(&mut touched, d.coordinates()))
+        && system
+            .inputs
+            .iter()
+            .all(|f| mark(&mut touched, f.coordinates()))
+        && system
+            .servos
+            .iter()
+            .all(|c| mark(&mut touched, c.coordinates()));
+    if !known {
+        return Vec::new();
+    }
+    for a in &system.actuators {
+        touched[a.coordinate] = true;
+    }
+    let mut angles = Vec::new();
+    let mut forms = vec![0usize; system.dim()];
+    for (k, c) in system.constraints.iter().enumerate() {
+        if let Some(functions) = c.quadratic_functions() {
+            functions
+                .iter()
+                .flat_map(|f| f.support())
+                .for_each(|i| touched[i] = true);
+        } else if let Some(p) = c.product_form() {
+            p.a.support()
+                .chain(p.b.support())
+                .for_each(|i| touched[i] = true);
+            forms[p.theta] += 1;
+            angles.push((k, p.theta));
+        } else {
+            return Vec::new();
+        }
+    }
+    angles.retain(|&(_, t)| system.mass[t] == 0.0 && !touched[t] && forms[t] == 1);
+    angles
 }

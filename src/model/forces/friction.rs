@@ -110,6 +110,10 @@ impl Dissipative for JointFriction {
         &self.name
     }
 
+    fn coordinates(&self) -> Option<Vec<usize>> {
+        Some(self.terms.iter().map(|t| t.0).collect())
+    }
+
     fn add_force(&self, q0: &[f64], q1: &[f64], dt: f64, out: &mut [f64]) {
         let (tau, _) = self.torque(self.rate(q0, q1, dt));
         for &(k, c) in &self.terms {

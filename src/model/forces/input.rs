@@ -50,6 +50,10 @@ impl Input for PrescribedForce {
         &self.name
     }
 
+    fn coordinates(&self) -> Option<Vec<usize>> {
+        Some(vec![self.coordinate])
+    }
+
     fn add_force(&self, t_mid: f64, _q0: &[f64], _q1: &[f64], out: &mut [f64]) {
         out[self.coordinate] += self.law.value(t_mid);
     }

@@ -30,6 +30,10 @@ impl Potential for QuadraticPotential {
         &self.name
     }
 
+    fn coordinates(&self) -> Option<Vec<usize>> {
+        Some(self.energy.support().collect())
+    }
+
     fn energy(&self, q: &[f64]) -> f64 {
         self.energy.value(q)
     }

@@ -50,6 +50,11 @@ pub trait Servo: Send + Sync {
     fn point(&self, _q: &[f64], _t: f64) -> Option<(Vec<f64>, Vec<f64>)> {
         None
     }
+    /// The coordinates the element depends on, if it knows them (`None`: possibly all), so
+    /// that the step may leave out coordinates nothing acts on ([`crate::scheme::reduced`]).
+    fn coordinates(&self) -> Option<Vec<usize>> {
+        None
+    }
 }
 
 /// The target columns of a point's components: `target_x`, `target_y`, `target_z`.
@@ -91,6 +96,10 @@ impl PointServo {
 impl Servo for PointServo {
     fn name(&self) -> &str {
         &self.name
+    }
+
+    fn coordinates(&self) -> Option<Vec<usize>> {
+        Some(self.point.iter().flat_map(|y| y.support()).collect())
     }
 
     fn rows(&self) -> usize {
