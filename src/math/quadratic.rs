@@ -280,9 +280,9 @@ fn values_and_add_mid_gradient(
 #[derive(Debug, Clone, Default)]
 pub struct QuadraticBank {
     constant: Vec<f64>,
-    /// Where each function's terms start in `linear` and in `bilinear`, with the end of the
-    /// last function as a final entry.
-    starts: Vec<(usize, usize)>,
+    /// Function f's term ranges [l0, l1, b0, b1] in `linear` and `bilinear` (one load in the
+    /// residual's inner loop).
+    spans: Vec<[u32; 4]>,
     linear: Vec<(usize, f64)>,
     bilinear: Vec<(usize, usize, f64)>,
 }
@@ -290,22 +290,26 @@ pub struct QuadraticBank {
 impl QuadraticBank {
     /// Appends functions; returns the index of the first.
     pub fn push(&mut self, functions: &[Quadratic]) -> usize {
-        if self.starts.is_empty() {
-            self.starts.push((0, 0));
-        }
         let first = self.constant.len();
+        let index = |i: usize| u32::try_from(i).expect("fewer than 2³² terms");
         for f in functions {
+            let (l0, b0) = (self.linear.len(), self.bilinear.len());
             self.constant.push(f.constant);
             self.linear.extend_from_slice(&f.linear);
             self.bilinear.extend_from_slice(&f.bilinear);
-            self.starts.push((self.linear.len(), self.bilinear.len()));
+            self.spans.push([
+                index(l0),
+                index(self.linear.len()),
+                index(b0),
+                index(self.bilinear.len()),
+            ]);
         }
         first
     }
 
     /// The constant and the term lists of function `f`.
     fn terms(&self, f: usize) -> (f64, &LinearTerms, &BilinearTerms) {
-        let ((l0, b0), (l1, b1)) = (self.starts[f], self.starts[f + 1]);
+        let [l0, l1, b0, b1] = self.spans[f].map(|i| i as usize);
         (
             self.constant[f],
             &self.linear[l0..l1],
