@@ -70,6 +70,14 @@ pub struct Reduction {
     eliminated: Vec<bool>,
 }
 
+/// A full unknown's reduced index and weights.
+#[derive(Debug, Clone, Copy)]
+struct Weighted {
+    index: usize,
+    left: f64,
+    right: f64,
+}
+
 /// The full unknowns and residual at one reduced point, and the weights of its map.
 #[derive(Debug, Clone)]
 pub struct Frame {
@@ -77,8 +85,9 @@ pub struct Frame {
     pub x: Vec<f64>,
     /// Full residual at `x`, without the eliminated constraints' rows and forces.
     pub r: Vec<f64>,
-    left: Vec<f64>,
-    right: Vec<f64>,
+    /// Per full unknown: its reduced index and its left and right weights (one entry, so
+    /// that the sink looks up each side once).
+    map: Vec<Weighted>,
     /// The reduced point `x` and `r` belong to (empty before the first evaluation).
     at: Vec<f64>,
 }
@@ -206,8 +215,15 @@ impl Reduction {
         let frame = frame.get_or_insert_with(|| Frame {
             x: vec![0.0; full],
             r: vec![0.0; full],
-            left: vec![1.0; full],
-            right: vec![1.0; full],
+            map: self
+                .index
+                .iter()
+                .map(|&index| Weighted {
+                    index,
+                    left: 1.0,
+                    right: 1.0,
+                })
+                .collect(),
             at: Vec::new(),
         });
         let mut offset = 0;
@@ -244,8 +260,10 @@ impl Reduction {
                 let new = turn(cs, old);
                 frame.x[d..d + 2].copy_from_slice(&new);
                 let mid = [0.5 * (old[0] + new[0]), 0.5 * (old[1] + new[1])];
-                frame.left[d..d + 2].copy_from_slice(&[-mid[1], mid[0]]);
-                frame.right[d..d + 2].copy_from_slice(&[-w * new[1], w * new[0]]);
+                let (a, b) = (&mut frame.map[d], [-mid[1], -w * new[1]]);
+                (a.left, a.right) = (b[0], b[1]);
+                let (a, b) = (&mut frame.map[d + 1], [mid[0], w * new[0]]);
+                (a.left, a.right) = (b[0], b[1]);
             }
         }
     }
@@ -268,7 +286,7 @@ impl Reduction {
         }
         for s in &self.slots {
             let d = s.directors;
-            out[s.angle] = (d..d + 4).map(|i| frame.left[i] * frame.r[i]).sum();
+            out[s.angle] = (d..d + 4).map(|i| frame.map[i].left * frame.r[i]).sum();
         }
     }
 
@@ -279,7 +297,7 @@ impl Reduction {
         for s in &self.slots {
             let d = s.directors;
             // J d_mid = (−m_y, m_x) is the left weight, so m = (left_y, −left_x).
-            let mid = |k: usize| [frame.left[k + 1], -frame.left[k]];
+            let mid = |k: usize| [frame.map[k + 1].left, -frame.map[k].left];
             let (m1, m2) = (mid(d), mid(d + 2));
             let (f1, f2) = (&frame.r[d..d + 2], &frame.r[d + 2..d + 4]);
             let dot = |a: [f64; 2], b: &[f64]| a[0] * b[0] + a[1] * b[1];
@@ -319,9 +337,7 @@ impl Reduction {
     pub fn sink<'a>(&'a self, frame: &'a Frame, inner: &'a mut dyn Sink) -> ReducedSink<'a> {
         ReducedSink {
             inner,
-            index: &self.index,
-            left: &frame.left,
-            right: &frame.right,
+            map: &frame.map,
         }
     }
 }
@@ -329,17 +345,15 @@ impl Reduction {
 /// Adds left_i right_j A_ij at (index_i, index_j), dropping eliminated rows and columns.
 pub struct ReducedSink<'a> {
     inner: &'a mut dyn Sink,
-    index: &'a [usize],
-    left: &'a [f64],
-    right: &'a [f64],
+    map: &'a [Weighted],
 }
 
 impl Sink for ReducedSink<'_> {
     fn add(&mut self, row: usize, col: usize, value: f64) {
-        let (i, j) = (self.index[row], self.index[col]);
+        let (r, c) = (&self.map[row], &self.map[col]);
+        let (i, j) = (r.index, c.index);
         if i != DROPPED && j != DROPPED {
-            self.inner
-                .add(i, j, self.left[row] * self.right[col] * value);
+            self.inner.add(i, j, r.left * c.right * value);
         }
     }
 }
