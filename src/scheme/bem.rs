@@ -424,7 +424,7 @@ impl<'s> BemStepper<'s> {
             if reduced && segment.eliminated {
                 continue;
             }
-            let l = &lambda[row..row + c.rows()];
+            let l = &lambda[row..row + segment.rows];
             if let Packed::Rows(first) = segment.packed {
                 // The packed terms, as the constraint's own methods give them (G(q_n, q_{n+1})
                 // = G(q_{n+1/2}), ∂(Gᵀλ)/∂q_{n+1} = ½ Σ λ_k ∇²Φ_k), from one array.
