@@ -49,10 +49,6 @@ fn the_reduced_newton_matrix_is_the_derivative_of_the_reduced_residual() {
     }
 }
 
-fn max_abs_of(x: &[f64]) -> f64 {
-    x.iter().fold(0.0_f64, |m, v| m.max(v.abs()))
-}
-
 /// From the middle of every shipped run with planar bodies: one reduced step and one full
 /// step (dense LU, full Newton) from the same start and guesses. The reduced solution, its
 /// recovered rigidity multipliers included, makes the full residual vanish to round-off, and
@@ -97,21 +93,16 @@ fn the_reduced_step_solves_the_full_step() {
         let b = full.step(&start, &guess, lambda, mu).unwrap();
         let x: Vec<f64> = a.q.iter().chain(&a.lambda).chain(&a.mu).copied().collect();
         let residual = full.scaled_norm(&start, &full.residual(&start, &x));
-        let level = max_abs_of(&a.q).max(1.0);
+        let level = max_abs(&a.q).max(1.0);
         // A drive at its torque limit leaves its servo equation (the box QP's step).
         let limited = a.saturated.iter().any(|&s| s);
         assert!(
             limited || residual <= 1e-13 * level,
             "{name}: the reduced solution leaves the full residual at {residual:e}"
         );
-        let gap = |x: &[f64], y: &[f64]| {
-            x.iter()
-                .zip(y)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max)
-        };
+        let gap = |x: &[f64], y: &[f64]| max_gap(&[x.to_vec()], &[y.to_vec()]);
         assert!(gap(&a.q, &b.q) <= 1e-13 * level, "{name}: q");
-        let (l, t) = (max_abs_of(&b.lambda), max_abs_of(&b.mu));
+        let (l, t) = (max_abs(&b.lambda), max_abs(&b.mu));
         assert!(gap(&a.lambda, &b.lambda) <= 1e-8 * l.max(1.0), "{name}: λ");
         assert!(gap(&a.mu, &b.mu) <= 1e-8 * t.max(1.0), "{name}: μ");
         // The rigidity constraints hold exactly along the reduced run.
@@ -136,12 +127,7 @@ fn the_newton_table_turns_the_reduction_off() {
     assert!(stepper.reduction().is_none());
     // The run is the same either way, to round-off.
     let (a, b) = (run(&on), run(&off));
-    let gap =
-        a.q.iter()
-            .flatten()
-            .zip(b.q.iter().flatten())
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max);
+    let gap = max_gap(&a.q, &b.q);
     assert!(gap <= 1e-12, "{gap}");
     let bad = servodyn::scenario::from_str(
         &format!("{text}\n[newton]\nreduce = \"yes\"\n"),
@@ -175,17 +161,12 @@ fn angles_nothing_acts_on_leave_the_iteration_and_follow_their_constraint() {
     let b =
         servodyn::scheme::simulate::simulate(&m.system, m.q0.clone(), m.v0.clone(), s.grid, full)
             .unwrap();
-    let gap =
-        a.q.iter()
-            .flatten()
-            .zip(b.q.iter().flatten())
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max);
+    let gap = max_gap(&a.q, &b.q);
     let angles: Vec<usize> = m.coordinates.iter().map(|c| c.coordinate).collect();
     let turned = a.q.iter().map(|q| q[angles[1]].abs()).fold(0.0, f64::max);
     eprintln!("chain of {links}: max |Δq| {gap:.1e}, joint 2 turns up to {turned:.2} rad");
     assert!(turned > 0.1, "the joints move ({turned})");
-    assert!(gap <= 1e-12 * max_abs_of(&a.q.concat()), "{gap}");
+    assert!(gap <= 1e-12 * max_abs(&a.q.concat()), "{gap}");
     assert!(a.max_abs_residual() <= 1e-13 * a.energy_scale());
     assert!(a.max_constraint_violation() <= 1e-13);
     // Friction on the first joint keeps its angle (and only it) in the iteration.

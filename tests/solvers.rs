@@ -44,14 +44,6 @@ fn with_settings(name: &str, set: impl Fn(&mut NewtonSettings), kick: bool) -> T
     simulate(&m.system, q0, v0, s.grid, s.newton).unwrap_or_else(|e| panic!("{e}"))
 }
 
-fn max_gap(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
-    a.iter()
-        .flatten()
-        .zip(b.iter().flatten())
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max)
-}
-
 /// Two runs' states agree when they differ by at most 1e-12 of the largest |q| or, where the
 /// scenario amplifies round-off more, five times what a one-ulp change of the start makes.
 fn assert_states_agree(what: &str, gap: f64, scale: f64, ulp: f64) {

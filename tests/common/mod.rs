@@ -78,6 +78,15 @@ pub fn max_abs(x: &[f64]) -> f64 {
     x.iter().fold(0.0, |m, v| m.max(v.abs()))
 }
 
+/// max |a − b| over two runs' states (or any rows of equal shape).
+pub fn max_gap(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
+    a.iter()
+        .flatten()
+        .zip(b.iter().flatten())
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
 /// A scenario with every element type: ground and body-body joints with friction and torque,
 /// 1D and 2D particles, springs with and without rest length, dampers, gravity.
 pub const KITCHEN_SINK: &str = r#"
