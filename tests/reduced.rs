@@ -7,6 +7,8 @@ mod common;
 
 use common::*;
 use servodyn::math::linalg::{DenseMatrix, SolverKind};
+use servodyn::model::servo::Servo;
+use servodyn::model::{Dissipative, Input, Potential};
 use servodyn::scheme::bem::{BemStepper, NewtonSettings, StepStart};
 
 #[test]
@@ -178,4 +180,102 @@ fn angles_nothing_acts_on_leave_the_iteration_and_follow_their_constraint() {
     let s = from_text(&text);
     let stepper = BemStepper::new(&s.mechanism.system, s.newton);
     assert_eq!(stepper.reduction().unwrap().unknowns(), 5 * links + 2);
+}
+
+/// One element of a system, of any of the four kinds that say which coordinates they use.
+enum Element<'a> {
+    Potential(&'a dyn Potential),
+    Dissipative(&'a dyn Dissipative),
+    Input(&'a dyn Input),
+    Servo(&'a dyn Servo),
+}
+
+impl Element<'_> {
+    fn declared(&self) -> Option<Vec<usize>> {
+        match self {
+            Element::Potential(e) => e.coordinates(),
+            Element::Dissipative(e) => e.coordinates(),
+            Element::Input(e) => e.coordinates(),
+            Element::Servo(e) => e.coordinates(),
+        }
+    }
+
+    /// Its generalised force (or servo value) and energy (or dissipation) over a step.
+    fn outputs(&self, q0: &[f64], q1: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; q0.len()];
+        let extra = match self {
+            Element::Potential(e) => {
+                e.add_discrete_gradient(q0, q1, &mut out);
+                vec![e.energy(q1)]
+            }
+            Element::Dissipative(e) => {
+                e.add_force(q0, q1, 1e-3, &mut out);
+                vec![e.dissipation(q0, q1, 1e-3)]
+            }
+            Element::Input(e) => {
+                e.add_force(0.01, q0, q1, &mut out);
+                vec![]
+            }
+            Element::Servo(e) => {
+                let mut v = vec![0.0; e.rows()];
+                e.value(q1, 0.01, &mut v);
+                v
+            }
+        };
+        out.into_iter().chain(extra).collect()
+    }
+}
+
+fn elements(sys: &servodyn::model::System) -> Vec<Element<'_>> {
+    let p = sys
+        .potentials
+        .iter()
+        .map(|e| Element::Potential(e.as_ref()));
+    let d = sys
+        .dissipators
+        .iter()
+        .map(|e| Element::Dissipative(e.as_ref()));
+    let i = sys.inputs.iter().map(|e| Element::Input(e.as_ref()));
+    let s = sys.servos.iter().map(|e| Element::Servo(e.as_ref()));
+    p.chain(d).chain(i).chain(s).collect()
+}
+
+/// What an element says it acts on is all it depends on: changing any other coordinate leaves
+/// its force and energy (or dissipation, or servo value) unchanged, on the kitchen-sink model
+/// and every shipped scenario, at random states. The step leaves out the joint angles that no
+/// element declares.
+#[test]
+fn elements_depend_only_on_the_coordinates_they_declare() {
+    let mut scenarios = vec![from_text(KITCHEN_SINK)];
+    for entry in std::fs::read_dir(manifest_path("trajectories")).unwrap() {
+        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+        if name.ends_with(".toml") {
+            scenarios.push(shipped(&name, &[]));
+        }
+    }
+    let mut rng = Rng::new(3);
+    let mut checked = 0;
+    for s in &scenarios {
+        let sys = &s.mechanism.system;
+        let n = sys.dim();
+        let (q0, q1) = (rng.vector(n, -1.0, 1.0), rng.vector(n, -1.0, 1.0));
+        for (k, e) in elements(sys).iter().enumerate() {
+            let Some(declared) = e.declared() else {
+                continue;
+            };
+            let base = e.outputs(&q0, &q1);
+            for j in (0..n).filter(|j| !declared.contains(j)) {
+                let (mut a, mut b) = (q0.clone(), q1.clone());
+                a[j] += 0.3;
+                b[j] -= 0.2;
+                assert_eq!(
+                    base,
+                    e.outputs(&a, &b),
+                    "element {k} depends on coordinate {j}"
+                );
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked >= 20, "{checked} elements checked");
 }

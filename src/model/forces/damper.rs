@@ -28,6 +28,10 @@ impl Dissipative for ViscousDamper {
         &self.name
     }
 
+    fn coordinates(&self) -> Option<Vec<usize>> {
+        Some(self.components.iter().flatten().map(|t| t.0).collect())
+    }
+
     fn add_force(&self, q0: &[f64], q1: &[f64], dt: f64, out: &mut [f64]) {
         for terms in &self.components {
             let f = -self.d * increment(terms, q0, q1) / dt;

@@ -99,6 +99,10 @@ impl Potential for PointSpring {
         &self.name
     }
 
+    fn coordinates(&self) -> Option<Vec<usize>> {
+        Some(self.square.support().collect())
+    }
+
     fn energy(&self, q: &[f64]) -> f64 {
         let s = self.length(q) - self.rest;
         0.5 * self.k * s * s

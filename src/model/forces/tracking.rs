@@ -64,6 +64,10 @@ impl Input for TrackingDrive {
         &self.name
     }
 
+    fn coordinates(&self) -> Option<Vec<usize>> {
+        Some(vec![self.coordinate])
+    }
+
     fn add_force(&self, t_mid: f64, q0: &[f64], q1: &[f64], out: &mut [f64]) {
         let c = self.coordinate;
         out[c] += self.split(self.step(t_mid), q0[c], q1[c]).2;

@@ -32,6 +32,10 @@ impl Servo for AngleServo {
         &self.name
     }
 
+    fn coordinates(&self) -> Option<Vec<usize>> {
+        Some(self.director.iter().flat_map(|d| d.support()).collect())
+    }
+
     fn rows(&self) -> usize {
         1
     }
@@ -144,6 +148,16 @@ fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 impl Servo for OrientationServo {
     fn name(&self) -> &str {
         &self.name
+    }
+
+    fn coordinates(&self) -> Option<Vec<usize>> {
+        Some(
+            self.directors
+                .iter()
+                .flatten()
+                .flat_map(|d| d.support())
+                .collect(),
+        )
     }
 
     fn rows(&self) -> usize {
