@@ -321,40 +321,46 @@ impl QuadraticBank {
     /// [`Quadratic::add_gradient_row`] gives them (the packed terms stream from one array).
     pub fn add_gradient_rows<Q: Coords + ?Sized>(
         &self,
-        (first, count): (usize, usize),
+        functions: (usize, usize),
         q: &Q,
         row: usize,
         sink: &mut dyn Sink,
     ) {
-        for k in 0..count {
-            let (_, linear, bilinear) = self.terms(first + k);
-            for &(i, g) in linear {
-                sink.add(row + k, i, g);
-            }
-            for &(i, j, h) in bilinear {
-                sink.add(row + k, i, h * q.at(j));
-                sink.add(row + k, j, h * q.at(i));
-            }
-        }
+        self.add_gradients(functions, q, |k, i| (row + k, i), sink);
     }
 
     /// ∇f_k(q) of functions `first + k` as columns `col + k`, k < `count`, as
     /// [`Quadratic::add_gradient_col`] gives them.
     pub fn add_gradient_cols<Q: Coords + ?Sized>(
         &self,
-        (first, count): (usize, usize),
+        functions: (usize, usize),
         q: &Q,
         col: usize,
         sink: &mut dyn Sink,
     ) {
+        self.add_gradients(functions, q, |k, i| (i, col + k), sink);
+    }
+
+    /// ∂f_k/∂q_i(q) of functions `first + k` at `at(k, i)`.
+    fn add_gradients<Q: Coords + ?Sized>(
+        &self,
+        (first, count): (usize, usize),
+        q: &Q,
+        at: impl Fn(usize, usize) -> (usize, usize),
+        sink: &mut dyn Sink,
+    ) {
+        let mut add = |k, i, v| {
+            let (r, c) = at(k, i);
+            sink.add(r, c, v);
+        };
         for k in 0..count {
             let (_, linear, bilinear) = self.terms(first + k);
             for &(i, g) in linear {
-                sink.add(i, col + k, g);
+                add(k, i, g);
             }
             for &(i, j, h) in bilinear {
-                sink.add(i, col + k, h * q.at(j));
-                sink.add(j, col + k, h * q.at(i));
+                add(k, i, h * q.at(j));
+                add(k, j, h * q.at(i));
             }
         }
     }

@@ -264,10 +264,8 @@ impl<'s> BemStepper<'s> {
             .reduce
             .then(|| Reduction::new(system, |k| segments[k].row, &residual_scale))
             .flatten();
-        if let Some(red) = &reduction {
-            for (k, s) in segments.iter_mut().enumerate() {
-                s.eliminated = red.eliminates(k);
-            }
+        for k in reduction.iter().flat_map(|r| r.eliminated()) {
+            segments[k].eliminated = true;
         }
         let size = reduction.as_ref().map_or(n + m, |r| r.unknowns());
         let mean_residual_scale = residual_scale.iter().sum::<f64>() / n.max(1) as f64;
@@ -492,7 +490,7 @@ impl<'s> BemStepper<'s> {
     }
 
     /// The scaled norm of an iteration's residual.
-    fn iterate_norm(&self, start: &StepStart, r: &[f64]) -> f64 {
+    fn iteration_norm(&self, start: &StepStart, r: &[f64]) -> f64 {
         match &self.reduction {
             Some(red) => scaled_norm(start, r, red.residual_scale()),
             None => self.scaled_norm(start, r),
@@ -513,11 +511,7 @@ impl<'s> BemStepper<'s> {
             return self.assemble_into(start, x, sink);
         };
         // The curvature needs the residual at x (the iteration has it, being at x).
-        if !frame.as_ref().is_some_and(|f| red.holds(x, f)) {
-            let mut scratch = vec![0.0; x.len()];
-            self.iteration_residual(start, x, &mut scratch, frame);
-        }
-        let f = frame.as_ref().expect("a reduced step has a frame");
+        let f = self.frame_at(start, x, red, frame);
         self.assemble_parts(start, &f.x, &mut red.sink(f, sink), true);
         red.add_curvature(x, f, sink);
     }
@@ -533,14 +527,10 @@ impl<'s> BemStepper<'s> {
     ) -> StepSolution {
         let sizes = (self.system.dim(), self.constraints);
         let free = vec![false; self.system.actuators.len()];
-        let (Some(red), Some(f)) = (&self.reduction, frame.as_mut()) else {
+        let Some(red) = &self.reduction else {
             return StepSolution::from_unknowns(start, x, sizes, free, counts, (norm, r));
         };
-        if !red.holds(x, f) {
-            let mut scratch = vec![0.0; x.len()];
-            self.iteration_residual(start, x, &mut scratch, frame);
-        }
-        let f = frame.as_mut().expect("a reduced step has a frame");
+        let f = self.frame_at(start, x, red, frame);
         let bank = &self.bank;
         red.close_angles(f, |k, q1| match self.segments[k].packed {
             Packed::Product { a, .. } => (bank.value(a, q1), bank.value(a + 1, q1)),
@@ -549,6 +539,22 @@ impl<'s> BemStepper<'s> {
         red.recover_multipliers(f);
         self.eliminated_values(f);
         StepSolution::from_unknowns(start, &f.x, sizes, free, counts, (norm, &f.r))
+    }
+
+    /// The frame holding the full unknowns and residual at the reduced point `x`, evaluated
+    /// there if it is not (the iteration's frame always is, its last residual being at x).
+    fn frame_at<'f>(
+        &self,
+        start: &StepStart,
+        x: &[f64],
+        red: &Reduction,
+        frame: &'f mut Option<Frame>,
+    ) -> &'f mut Frame {
+        if !frame.as_ref().is_some_and(|f| red.holds(x, f)) {
+            let mut scratch = vec![0.0; x.len()];
+            self.iteration_residual(start, x, &mut scratch, frame);
+        }
+        frame.as_mut().expect("a reduced step has a frame")
     }
 
     /// Φ(q_{n+1}) of the eliminated constraints into their rows of the frame's residual, from
@@ -656,7 +662,7 @@ impl<'s> BemStepper<'s> {
                 .zip(dx.iter())
                 .for_each(|((t, xi), d)| *t = xi - step * d);
             self.iteration_residual(start, trial, rt, frame);
-            let nt = self.iterate_norm(start, rt);
+            let nt = self.iteration_norm(start, rt);
             let settled = norm <= self.settings.stagnation_tolerance * level;
             if nt >= norm && *accelerated {
                 // The accelerated step does not reduce the residual: the chord step.
@@ -733,7 +739,7 @@ impl<'s> BemStepper<'s> {
         }
         let mut r = vec![0.0; x.len()];
         self.iteration_residual(start, &x, &mut r, frame);
-        let mut norm = self.iterate_norm(start, &r);
+        let mut norm = self.iteration_norm(start, &r);
         // The trial point of the line search and its residual.
         let (mut trial, mut rt) = (x.clone(), r.clone());
         let mut previous = f64::INFINITY;

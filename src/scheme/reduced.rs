@@ -36,6 +36,8 @@ struct Slot {
     directors: usize,
     /// Reduced index of τ = tan(φ/2) of the turn R(φ) d_n.
     angle: usize,
+    /// Index of the body's rigidity constraint.
+    rigidity: usize,
     /// Full index of the first of the rigidity constraint's three multipliers.
     multipliers: usize,
 }
@@ -54,8 +56,9 @@ struct Passive {
 /// The map between the full unknowns [q_{n+1}, λ̄, μ] and the reduced ones.
 #[derive(Debug, Clone)]
 pub struct Reduction {
-    /// For each full unknown, its reduced index or [`DROPPED`].
-    index: Vec<usize>,
+    /// For each full unknown, its reduced index ([`DROPPED`] if none) and unit weights: a
+    /// frame's map before its first point.
+    map: Vec<Weighted>,
     /// The unknowns kept as they are, as runs (full start, reduced start, length).
     runs: Vec<(usize, usize, usize)>,
     slots: Vec<Slot>,
@@ -66,8 +69,6 @@ pub struct Reduction {
     unknowns: usize,
     /// Per reduced coordinate: 1/(2 M) of its row (the angle's mass is E1 + E2).
     residual_scale: Vec<f64>,
-    /// Which constraints are eliminated rigidity constraints.
-    eliminated: Vec<bool>,
 }
 
 /// A full unknown's reduced index and weights.
@@ -146,6 +147,7 @@ impl Reduction {
                 slots.push(Slot {
                     directors: i,
                     angle: next,
+                    rigidity: r.rigidity,
                     multipliers: n + row_of(r.rigidity),
                 });
                 // The angle's row is Σ J d_mid · r_d: its mass is E1 + E2.
@@ -175,15 +177,22 @@ impl Reduction {
             next += 1;
         }
         let runs = kept_runs(&index, &slots);
+        let map = index
+            .into_iter()
+            .map(|index| Weighted {
+                index,
+                left: 1.0,
+                right: 1.0,
+            })
+            .collect();
         Some(Self {
-            index,
+            map,
             runs,
             slots,
             passive,
             coordinates,
             unknowns: next,
             residual_scale: scale,
-            eliminated,
         })
     }
 
@@ -202,28 +211,21 @@ impl Reduction {
         &self.residual_scale
     }
 
-    /// Whether constraint `k` is eliminated.
-    pub fn eliminates(&self, k: usize) -> bool {
-        self.eliminated[k]
+    /// The constraints eliminated: the rotors' rigidity and the left-out angles'.
+    pub fn eliminated(&self) -> impl Iterator<Item = usize> + '_ {
+        let rigidity = self.slots.iter().map(|s| s.rigidity);
+        rigidity.chain(self.passive.iter().map(|p| p.constraint))
     }
 
     /// The reduced guess from the guesses of q_{n+1}, λ̄ and μ, set into `frame` (made on
     /// first use): τ of the turn of d_{1,n} towards the guessed d_{1,n+1},
     /// tan(φ/2) = sin φ/(1 + cos φ).
     pub fn start(&self, q0: &[f64], guesses: [&[f64]; 3], frame: &mut Option<Frame>) -> Vec<f64> {
-        let full = self.index.len();
+        let full = self.map.len();
         let frame = frame.get_or_insert_with(|| Frame {
             x: vec![0.0; full],
             r: vec![0.0; full],
-            map: self
-                .index
-                .iter()
-                .map(|&index| Weighted {
-                    index,
-                    left: 1.0,
-                    right: 1.0,
-                })
-                .collect(),
+            map: self.map.clone(),
             at: Vec::new(),
         });
         let mut offset = 0;
@@ -260,10 +262,9 @@ impl Reduction {
                 let new = turn(cs, old);
                 frame.x[d..d + 2].copy_from_slice(&new);
                 let mid = [0.5 * (old[0] + new[0]), 0.5 * (old[1] + new[1])];
-                let (a, b) = (&mut frame.map[d], [-mid[1], -w * new[1]]);
-                (a.left, a.right) = (b[0], b[1]);
-                let (a, b) = (&mut frame.map[d + 1], [mid[0], w * new[0]]);
-                (a.left, a.right) = (b[0], b[1]);
+                let (x, y) = frame.map.split_at_mut(d + 1);
+                (x[d].left, x[d].right) = (-mid[1], -w * new[1]);
+                (y[0].left, y[0].right) = (mid[0], w * new[0]);
             }
         }
     }

@@ -19,10 +19,15 @@ use crate::model::Constraint;
 
 /// sin h / h, with its limit 1 at h = 0.
 pub fn sinc(h: f64) -> f64 {
+    sinc_of(h, h.sin())
+}
+
+/// [`sinc`] from h and its sine, where the sine is at hand.
+fn sinc_of(h: f64, sin_h: f64) -> f64 {
     if h.abs() < 1e-6 {
         1.0 - h * h / 6.0
     } else {
-        h.sin() / h
+        sin_h / h
     }
 }
 
@@ -72,11 +77,7 @@ pub fn product_step_residual(
     let (a0, a1) = a(lambda * s_bar, forces);
     let (b0, b1) = b(-lambda * c_bar, forces);
     let (a_bar, b_bar) = (0.5 * (a0 + a1), 0.5 * (b0 + b1));
-    let sc = if h.abs() < 1e-6 {
-        1.0 - h * h / 6.0
-    } else {
-        sh / h
-    };
+    let sc = sinc_of(h, sh);
     forces[theta] += lambda * (a_bar * cm + b_bar * sm) * sc;
     a1 * s1 - b1 * c1
 }
