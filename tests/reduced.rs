@@ -10,6 +10,7 @@ use servodyn::math::linalg::{DenseMatrix, SolverKind};
 use servodyn::model::servo::Servo;
 use servodyn::model::{Dissipative, Input, Potential};
 use servodyn::scheme::bem::{BemStepper, NewtonSettings, StepStart};
+use servodyn::scheme::reduced::tree::FAN_LIMIT;
 
 #[test]
 fn the_reduced_newton_matrix_is_the_derivative_of_the_reduced_residual() {
@@ -152,7 +153,7 @@ fn angles_nothing_acts_on_leave_the_iteration_and_follow_their_constraint() {
     let s = from_text(&servodyn::bench::chain_scenario(links, 2000, 1e-3));
     let sys = &s.mechanism.system;
     let stepper = BemStepper::new(sys, s.newton);
-    assert_eq!(stepper.reduction().unwrap().unknowns(), 5 * links);
+    assert_eq!(stepper.reduction().unwrap().unknowns(), links);
     let full = NewtonSettings {
         reduce: false,
         solver: SolverKind::Dense,
@@ -160,15 +161,25 @@ fn angles_nothing_acts_on_leave_the_iteration_and_follow_their_constraint() {
     };
     let m = &s.mechanism;
     let a = run(&s);
-    let b =
-        servodyn::scheme::simulate::simulate(&m.system, m.q0.clone(), m.v0.clone(), s.grid, full)
-            .unwrap();
-    let gap = max_gap(&a.q, &b.q);
+    let full_run = |q0: Vec<f64>| {
+        servodyn::scheme::simulate::simulate(&m.system, q0, m.v0.clone(), s.grid, full).unwrap()
+    };
+    let b = full_run(m.q0.clone());
+    // The chain amplifies round-off: a one-ulp change of its start is the yardstick, as in
+    // tests/solvers.rs.
+    let kicked = full_run(m.q0.iter().map(|q| q * (1.0 + f64::EPSILON)).collect());
+    let (gap, ulp) = (max_gap(&a.q, &b.q), max_gap(&kicked.q, &b.q));
     let angles: Vec<usize> = m.coordinates.iter().map(|c| c.coordinate).collect();
     let turned = a.q.iter().map(|q| q[angles[1]].abs()).fold(0.0, f64::max);
-    eprintln!("chain of {links}: max |Δq| {gap:.1e}, joint 2 turns up to {turned:.2} rad");
+    eprintln!(
+        "chain of {links}: max |Δq| {gap:.1e} (one-ulp start {ulp:.1e}), joint 2 turns up to \
+         {turned:.2} rad"
+    );
     assert!(turned > 0.1, "the joints move ({turned})");
-    assert!(gap <= 1e-12 * max_abs(&a.q.concat()), "{gap}");
+    assert!(
+        gap <= (1e-12 * max_abs(&a.q.concat())).max(5.0 * ulp),
+        "{gap} ({ulp})"
+    );
     assert!(a.max_abs_residual() <= 1e-13 * a.energy_scale());
     assert!(a.max_constraint_violation() <= 1e-13);
     // Friction on the first joint keeps its angle (and only it) in the iteration.
@@ -179,7 +190,53 @@ fn angles_nothing_acts_on_leave_the_iteration_and_follow_their_constraint() {
     );
     let s = from_text(&text);
     let stepper = BemStepper::new(&s.mechanism.system, s.newton);
-    assert_eq!(stepper.reduction().unwrap().unknowns(), 5 * links + 2);
+    assert_eq!(stepper.reduction().unwrap().unknowns(), links + 2);
+}
+
+/// A chain longer than [`FAN_LIMIT`] is reduced in blocks: the first FAN_LIMIT bodies follow
+/// the ground joint, then each block's root keeps its centre (two unknowns) and its joint to
+/// the block before (two multipliers), and FAN_LIMIT − 2 bodies follow it. The run, with the
+/// multipliers of every joint, is the full step's to round-off, its energy balance and joints
+/// held to round-off.
+#[test]
+fn a_long_chain_is_reduced_in_blocks_that_solve_the_full_step() {
+    let links = 20;
+    let s = from_text(&servodyn::bench::chain_scenario(links, 400, 1e-3));
+    let sys = &s.mechanism.system;
+    let stepper = BemStepper::new(sys, s.newton);
+    let roots = (links - FAN_LIMIT).div_ceil(FAN_LIMIT - 2);
+    assert_eq!(stepper.reduction().unwrap().unknowns(), links + 4 * roots);
+    let full = NewtonSettings {
+        reduce: false,
+        solver: SolverKind::Dense,
+        ..s.newton
+    };
+    let m = &s.mechanism;
+    let a = run(&s);
+    let full_run = |q0: Vec<f64>| {
+        servodyn::scheme::simulate::simulate(&m.system, q0, m.v0.clone(), s.grid, full).unwrap()
+    };
+    let b = full_run(m.q0.clone());
+    let kicked = full_run(m.q0.iter().map(|q| q * (1.0 + f64::EPSILON)).collect());
+    let (gap, ulp) = (max_gap(&a.q, &b.q), max_gap(&kicked.q, &b.q));
+    let scale = max_abs(&a.q.concat());
+    let lambda_scale = max_abs(&b.lambda.concat());
+    let dl = max_gap(&a.lambda[1..], &b.lambda[1..]);
+    let lambda_ulp = max_gap(&kicked.lambda[1..], &b.lambda[1..]);
+    eprintln!(
+        "chain of {links} in {} blocks: max |Δq| {gap:.1e} (one-ulp start {ulp:.1e}), \
+         max |Δλ|/|λ| {:.1e}, max |R_n|/E {:.1e}",
+        roots + 1,
+        dl / lambda_scale,
+        a.max_abs_residual() / a.energy_scale()
+    );
+    assert!(gap <= (1e-12 * scale).max(5.0 * ulp), "{gap} ({ulp})");
+    assert!(
+        dl <= (1e-9 * lambda_scale).max(5.0 * lambda_ulp),
+        "{dl} ({lambda_ulp})"
+    );
+    assert!(a.max_abs_residual() <= 1e-13 * a.energy_scale());
+    assert!(a.max_constraint_violation() <= 1e-13 * scale);
 }
 
 /// One element of a system, of any of the four kinds that say which coordinates they use.

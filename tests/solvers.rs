@@ -158,7 +158,8 @@ fn a_long_chain_on_the_sparse_path_conserves_energy() {
 /// chord iterations converge to the same energy balance.
 #[test]
 fn chord_matrices_kept_across_steps_keep_the_energy_balance() {
-    let links = CHORD_LIMIT / 5 + 1;
+    // Every link keeps at least its angle among the reduced unknowns.
+    let links = CHORD_LIMIT + 1;
     let s = from_text(&chain_scenario(links, 300, 1e-3));
     let traj = run(&s);
     let e = traj.energy_scale();

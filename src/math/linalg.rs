@@ -14,6 +14,23 @@ use super::sparse_lu::{Ix, StaticLu};
 pub trait Sink {
     /// A[row, col] += value.
     fn add(&mut self, row: usize, col: usize, value: f64);
+
+    /// A[rows_e, cols_f] += row_weights_e col_weights_f value for every e and f, row by row:
+    /// one entry of a matrix taken through weighted maps of its row and column (the reduced
+    /// step's, [`crate::scheme::reduced`]); in one call, so that a sink can add them in one
+    /// loop.
+    fn add_outer(
+        &mut self,
+        (rows, row_weights): (&[u32], &[f64]),
+        (cols, col_weights): (&[u32], &[f64]),
+        value: f64,
+    ) {
+        for (&i, &l) in rows.iter().zip(row_weights) {
+            for (&j, &r) in cols.iter().zip(col_weights) {
+                self.add(i as usize, j as usize, l * r * value);
+            }
+        }
+    }
 }
 
 /// Column-major dense matrix used for assembly.
@@ -417,6 +434,40 @@ impl Sink for Slots<'_> {
             self.values[slot] += value;
         }
         self.next += 1;
+    }
+
+    fn add_outer(
+        &mut self,
+        (rows, row_weights): (&[u32], &[f64]),
+        (cols, col_weights): (&[u32], &[f64]),
+        value: f64,
+    ) {
+        let start = self.next;
+        let end = start + rows.len() * cols.len();
+        self.next = end;
+        let Some(slots) = self.slots.get(start..end) else {
+            return;
+        };
+        #[cfg(debug_assertions)]
+        for (k, (i, j)) in rows
+            .iter()
+            .flat_map(|&i| cols.iter().map(move |&j| (i as usize, j as usize)))
+            .enumerate()
+        {
+            debug_assert_eq!(
+                (self.entries.0[start + k], self.entries.1[start + k]),
+                (i, j)
+            );
+        }
+        if cols.is_empty() {
+            return;
+        }
+        let values = &mut *self.values;
+        for (row, &l) in slots.chunks_exact(cols.len()).zip(row_weights) {
+            for (&k, &r) in row.iter().zip(col_weights) {
+                values[k] += l * r * value;
+            }
+        }
     }
 }
 

@@ -285,6 +285,8 @@ pub struct QuadraticBank {
     spans: Vec<[u32; 4]>,
     linear: Vec<(usize, f64)>,
     bilinear: Vec<(usize, usize, f64)>,
+    /// The largest coordinate index of any term.
+    largest: usize,
 }
 
 impl QuadraticBank {
@@ -293,6 +295,7 @@ impl QuadraticBank {
         let first = self.constant.len();
         let index = |i: usize| u32::try_from(i).expect("fewer than 2³² terms");
         for f in functions {
+            self.largest = f.support().fold(self.largest, usize::max);
             let (l0, b0) = (self.linear.len(), self.bilinear.len());
             self.constant.push(f.constant);
             self.linear.extend_from_slice(&f.linear);
@@ -381,8 +384,16 @@ impl QuadraticBank {
     /// Function `f` at q.
     pub fn value(&self, f: usize, q: &[f64]) -> f64 {
         let (constant, linear, bilinear) = self.terms(f);
-        let linear: f64 = linear.iter().map(|&(k, g)| g * q[k]).sum();
-        let bilinear: f64 = bilinear.iter().map(|&(i, j, h)| h * q[i] * q[j]).sum();
+        assert!(
+            q.len() > self.largest,
+            "a coordinate vector of the bank's size"
+        );
+        let at = |k: usize| {
+            // SAFETY: every term's index is at most `largest` (push), below q.len().
+            unsafe { *q.get_unchecked(k) }
+        };
+        let linear: f64 = linear.iter().map(|&(k, g)| g * at(k)).sum();
+        let bilinear: f64 = bilinear.iter().map(|&(i, j, h)| h * at(i) * at(j)).sum();
         constant + linear + bilinear
     }
 

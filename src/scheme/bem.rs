@@ -310,12 +310,18 @@ impl<'s> BemStepper<'s> {
     /// r(x) written into `r` (every entry is overwritten), so that the Newton iteration
     /// reuses its buffers: on long chains fresh residual vectors cost page faults.
     pub fn residual_into(&self, start: &StepStart, x: &[f64], r: &mut [f64]) {
-        self.residual_parts(start, x, r, false);
+        self.residual_parts(start, x, r, (false, None));
     }
 
     /// r(x) into `r`; with `reduced`, the eliminated constraints' rows are left as they are
-    /// and their forces out.
-    fn residual_parts(&self, start: &StepStart, x: &[f64], r: &mut [f64], reduced: bool) {
+    /// and their forces out, and with `dq` the inertia terms take q_{n+1} − q_n from it.
+    fn residual_parts(
+        &self,
+        start: &StepStart,
+        x: &[f64],
+        r: &mut [f64],
+        (reduced, dq): (bool, Option<&[f64]>),
+    ) {
         let sys = self.system;
         let n = sys.dim();
         let m = self.constraints;
@@ -325,8 +331,17 @@ impl<'s> BemStepper<'s> {
         let t_mid = start.t + 0.5 * dt;
         let (rq, rest) = r.split_at_mut(n);
         let (rc, rs) = rest.split_at_mut(m);
-        for i in 0..n {
-            rq[i] = 2.0 * sys.mass[i] * (q1[i] - q0[i] - dt * v0[i]) / (dt * dt);
+        match dq {
+            Some(dq) => {
+                for i in 0..n {
+                    rq[i] = 2.0 * sys.mass[i] * (dq[i] - dt * v0[i]) / (dt * dt);
+                }
+            }
+            None => {
+                for i in 0..n {
+                    rq[i] = 2.0 * sys.mass[i] * (q1[i] - q0[i] - dt * v0[i]) / (dt * dt);
+                }
+            }
         }
         for p in &sys.potentials {
             p.add_discrete_gradient(q0, q1, rq);
@@ -481,7 +496,7 @@ impl<'s> BemStepper<'s> {
         match (&self.reduction, frame) {
             (Some(red), Some(f)) => {
                 red.expand(start.q, x, f);
-                self.residual_parts(start, &f.x, &mut f.r, true);
+                self.residual_parts(start, &f.x, &mut f.r, (true, Some(&f.dq)));
                 red.project(f, r);
                 red.evaluated(x, f);
             }
@@ -495,6 +510,16 @@ impl<'s> BemStepper<'s> {
             Some(red) => scaled_norm(start, r, red.residual_scale()),
             None => self.scaled_norm(start, r),
         }
+    }
+
+    /// max(1, |q_{n+1}|∞) at the iteration's point `x` (the coordinates its first `n`
+    /// unknowns, or with a reduction those of its frame, which is at `x`).
+    fn iteration_level(&self, x: &[f64], n: usize, frame: &Option<Frame>) -> f64 {
+        let q = match (&self.reduction, frame) {
+            (Some(_), Some(f)) => &f.x[..self.system.dim()],
+            _ => &x[..n],
+        };
+        q.iter().fold(1.0_f64, |m, v| m.max(v.abs()))
     }
 
     /// The Newton matrix of the iteration's unknowns `x` into `sink`: ∂r/∂x, or with a
@@ -512,6 +537,7 @@ impl<'s> BemStepper<'s> {
         };
         // The curvature needs the residual at x (the iteration has it, being at x).
         let f = self.frame_at(start, x, red, frame);
+        red.matrix_weights(x, f);
         self.assemble_parts(start, &f.x, &mut red.sink(f, sink), true);
         red.add_curvature(x, f, sink);
     }
@@ -532,13 +558,19 @@ impl<'s> BemStepper<'s> {
         };
         let f = self.frame_at(start, x, red, frame);
         let bank = &self.bank;
-        red.close_angles(f, |k, q1| match self.segments[k].packed {
+        red.close_angles(start.q, f, |k, q1| match self.segments[k].packed {
             Packed::Product { a, .. } => (bank.value(a, q1), bank.value(a + 1, q1)),
             _ => unreachable!("a left-out angle is packed as a product"),
         });
         red.recover_multipliers(f);
         self.eliminated_values(f);
-        StepSolution::from_unknowns(start, &f.x, sizes, free, counts, (norm, &f.r))
+        let mut solution =
+            StepSolution::from_unknowns(start, &f.x, sizes, free, counts, (norm, &f.r));
+        // v_{n+1} = 2(q_{n+1} − q_n)/Δt − v_n from the steps the residual used.
+        for ((v, d), v0) in solution.v.iter_mut().zip(&f.dq).zip(start.v) {
+            *v = 2.0 * d / start.dt - v0;
+        }
+        solution
     }
 
     /// The frame holding the full unknowns and residual at the reduced point `x`, evaluated
@@ -573,10 +605,8 @@ impl<'s> BemStepper<'s> {
                         *v = bank.value(first + k, q1);
                     }
                 }
-                Packed::Product { theta, a } => {
-                    let (s1, c1) = q1[theta].sin_cos();
-                    rows[0] = bank.value(a, q1) * s1 - bank.value(a + 1, q1) * c1;
-                }
+                // A left-out angle's row is set where it is closed (Reduction::close_angles).
+                Packed::Product { .. } => {}
                 Packed::No => c.value(q1, rows),
             }
         }
@@ -726,7 +756,6 @@ impl<'s> BemStepper<'s> {
         n: usize,
         frame: &mut Option<Frame>,
     ) -> Result<StepSolution, StepError> {
-        let scale = |x: &[f64]| x[..n].iter().fold(1.0_f64, |m, v| m.max(v.abs()));
         let fail = |iterations, residual, reason: &str| {
             StepError::at(start, iterations, residual, reason.to_string())
         };
@@ -763,7 +792,7 @@ impl<'s> BemStepper<'s> {
             if !norm.is_finite() {
                 return Err(fail(iteration, norm, "non-finite residual"));
             }
-            let level = scale(&x);
+            let level = self.iteration_level(&x, n, frame);
             if self.stops(norm, previous, last_fresh, level) {
                 let counts = (iteration, factorisations);
                 return Ok(self.converged(start, (&x, &r), frame, counts, norm));

@@ -28,6 +28,8 @@ pub struct PlanarBody {
 /// (eq. 22) exactly, so that constraint and its multipliers leave the step's unknowns.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct PlanarRotor {
+    /// Index of the centre of mass's x; y follows it.
+    pub position: usize,
     /// Index of d1x; d1y, d2x and d2y follow it.
     pub directors: usize,
     /// Index of the body's rigidity constraint in [`crate::model::System::constraints`].
@@ -112,6 +114,7 @@ impl PlanarBody {
     /// Adds the body's rigidity constraint to `system`, and the body as a rotor.
     pub fn attach_rigidity(&self, system: &mut crate::model::System) {
         system.rotors.push(PlanarRotor {
+            position: self.offset,
             directors: self.offset + 2,
             rigidity: system.constraints.len(),
         });

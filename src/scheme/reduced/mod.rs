@@ -1,0 +1,689 @@
+//! The step in fewer unknowns: each planar body's orientation as one angle, its rigidity
+//! multipliers eliminated, and the centres of planar trees following their joints (the
+//! discrete null-space method with nodal reparametrisation of Betsch and Leyendecker).
+//!
+//! A planar body's directors at t_{n+1} are d_{i,n+1} = R(φ) d_{i,n} (eq. 22 then holds for
+//! every φ), the turn parametrised by τ = tan(φ/2) (cos φ − 1 = −τ sin φ, sin φ = 2τ/(1 +
+//! τ²): no trigonometric function in the iteration). Its rigidity rows' discrete Jacobian is
+//! G(q_{n+1/2}) (Sec. 3.2), whose null space on the directors is spanned by P = (J d_{1,n+1/2},
+//! J d_{2,n+1/2}), J the quarter turn: Pᵀ Gᵀ = 0, so projecting the body's director rows of
+//! r_q on P removes the three rigidity multipliers, and [Pᵀ r_q = 0, the remaining rows] has
+//! the solutions of the full step.
+//!
+//! The joints of planar trees leave the iteration too ([`tree`]): a revolute joint is linear
+//! in q, so its discrete Jacobian is its constant Jacobian, and solved for the child's centre
+//! it gives the centre from the parent's and both bodies' directors. A centre then depends on
+//! its tree's angles (and a root's centre) with the weights of their turns; the momentum rows
+//! projected on these weights lose the joint's multipliers.
+//!
+//! Every full unknown maps to the reduced unknowns it depends on, each with a left weight (the
+//! projection) and a right weight (∂q_{n+1}/∂u: 2/(1 + τ²) J d_{n+1} for a director): the
+//! reduced Newton matrix is T_Lᵀ A T_R, the full assembly (without the eliminated
+//! constraints) through a sink that spreads and scales entries, plus the turn of the
+//! projection, ∂(J d_{n+1/2})/∂τ · r_d = −Σ_i d_{i,n+1}·r_{d_i}/(1 + τ²) on each angle's
+//! diagonal (r_d carrying the rows of the centres that follow it): the exact derivative of the
+//! reduced residual. After convergence the joints' multipliers are recovered from the centres'
+//! rows, from the leaves in, and the rigidity multipliers from the director rows, so the
+//! solution carries every multiplier of the full step.
+//!
+//! An augmented angle Θ (eq. 33) that nothing but its own constraint acts on (massless, no
+//! friction, load, drive, servo or other constraint on it) leaves the iteration with its
+//! multiplier: its row is G_ΘΘ ν = 0, so ν = 0 and its constraint does no work on the other
+//! rows, and after convergence Θ_{n+1} is the root of a sin Θ − b cos Θ = 0 nearest its guess,
+//! Θ = atan2(b, a) + kπ: what Newton's method on the full step converges to.
+//!
+//! The kept coordinates enter the iteration as their steps q_{n+1} − q_n, and every step is
+//! computed as such ([`Reduction::expand`]), not as a difference of positions.
+
+use crate::math::linalg::Sink;
+use crate::model::System;
+
+pub mod tree;
+
+/// One planar body whose orientation is reduced to an angle.
+#[derive(Debug, Clone, Copy)]
+struct Slot {
+    /// Full index of d1x (d1y, d2x, d2y follow).
+    directors: usize,
+    /// Reduced index of τ = tan(φ/2) of the turn R(φ) d_n.
+    angle: usize,
+    /// Full index of the first of the rigidity constraint's three multipliers.
+    multipliers: usize,
+}
+
+/// An augmented angle left out of the iteration.
+#[derive(Debug, Clone, Copy)]
+struct Passive {
+    /// Index of Θ in q.
+    theta: usize,
+    /// Index of its constraint.
+    constraint: usize,
+    /// Full index of its multiplier.
+    multiplier: usize,
+}
+
+/// A centre coordinate given by a tree joint's row: x_i = −(c + Σ g_t q_t)/a.
+#[derive(Debug, Clone)]
+struct Dependent {
+    coordinate: usize,
+    coefficient: f64,
+    constant: f64,
+    /// Its terms (q_t, g_t) in [`Reduction::terms`].
+    terms: std::ops::Range<usize>,
+}
+
+/// A tree joint left out of the iteration: its two rows' dependents and multipliers.
+#[derive(Debug, Clone, Copy)]
+struct Joint {
+    dependents: [usize; 2],
+    /// Full index of its first multiplier.
+    multiplier: usize,
+}
+
+/// The map between the full unknowns [q_{n+1}, λ̄, μ] and the reduced ones.
+#[derive(Debug, Clone)]
+pub struct Reduction {
+    /// Full unknown i's entries are `ptr[i]..ptr[i + 1]`: the reduced unknowns it depends on
+    /// (none for an eliminated multiplier or a left-out angle).
+    ptr: Vec<u32>,
+    /// Each entry's reduced index.
+    index: Vec<u32>,
+    /// Each entry's weight where it is constant (1 for the unknowns kept as they are), zero
+    /// elsewhere: a frame's weights before its first point.
+    unit: Vec<f64>,
+    /// The unknowns kept as they are, as runs (full start, reduced start, length).
+    runs: Vec<(usize, usize, usize)>,
+    /// The full unknowns with weights that change (rotor directors, tree centres), ascending.
+    weighted: Vec<usize>,
+    slots: Vec<Slot>,
+    passive: Vec<Passive>,
+    /// Tree centres in the order they are evaluated, their terms, and the weight updates
+    /// (destination entry, source entry, −g_t/a) in the same order.
+    dependents: Vec<Dependent>,
+    terms: Vec<(usize, f64)>,
+    /// −g_t/a of each term: ∂x_i/∂q_t.
+    slopes: Vec<f64>,
+    updates: Vec<(u32, u32, f64)>,
+    joints: Vec<Joint>,
+    /// The constraints eliminated.
+    eliminated: Vec<usize>,
+    /// Reduced coordinates (the unknowns before the multipliers).
+    coordinates: usize,
+    /// Reduced unknowns.
+    unknowns: usize,
+    /// Per reduced coordinate 1/(2 M) of its row.
+    residual_scale: Vec<f64>,
+}
+
+/// The full unknowns and residual at one reduced point, and the weights of its map.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// Full unknowns [q_{n+1}, λ̄, μ].
+    pub x: Vec<f64>,
+    /// Full residual at `x`, without the eliminated constraints' rows and forces.
+    pub r: Vec<f64>,
+    /// q_{n+1} − q_n of the coordinates, computed as steps ([`Reduction::expand`]).
+    pub dq: Vec<f64>,
+    /// Φ(q_n) of each tree centre's joint row, a x_n + c + Σ g_t q_{t,n}.
+    offsets: Vec<f64>,
+    /// Per entry of the map: the left weight (the turn at the mid-point, which projects the
+    /// rows) and the right weight (∂q_{n+1}/∂u).
+    left: Vec<f64>,
+    right: Vec<f64>,
+    /// The coordinates' rows with the tree centres' carried onto those they follow from.
+    carried: Vec<f64>,
+    /// The reduced point `x` and `r` belong to (empty before the first evaluation).
+    at: Vec<f64>,
+}
+
+/// What each full unknown is in the reduced step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Role {
+    /// Kept as it is.
+    Kept,
+    /// Out of the iteration (an eliminated multiplier, a left-out angle).
+    Gone,
+    /// A component of rotor k's directors.
+    Director(usize),
+    /// A centre coordinate given by dependent k.
+    Centre(usize),
+}
+
+impl Reduction {
+    /// The reduction of `system`'s planar rotors, trees and passive angles, `None` without
+    /// any; `row_of(k)` is the first row of constraint k, `residual_scale` the full
+    /// coordinates' 1/(2 M).
+    pub fn new(
+        system: &System,
+        row_of: impl Fn(usize) -> usize,
+        residual_scale: &[f64],
+    ) -> Option<Self> {
+        let n = system.dim();
+        let passive: Vec<Passive> = passive_angles(system)
+            .into_iter()
+            .map(|(constraint, theta)| Passive {
+                theta,
+                constraint,
+                multiplier: n + row_of(constraint),
+            })
+            .collect();
+        if system.rotors.is_empty() && passive.is_empty() {
+            return None;
+        }
+        let trees = tree::tree_joints(system);
+        let full = n + system.constraint_count() + system.actuators.len();
+        let mut role = vec![Role::Kept; full];
+        let mut eliminated = Vec::new();
+        let mut gone = |constraint: usize, role: &mut [Role]| {
+            let row = n + row_of(constraint);
+            role[row..row + system.constraints[constraint].rows()].fill(Role::Gone);
+            eliminated.push(constraint);
+        };
+        for p in &passive {
+            gone(p.constraint, &mut role);
+            role[p.theta] = Role::Gone;
+        }
+        for (k, r) in system.rotors.iter().enumerate() {
+            gone(r.rigidity, &mut role);
+            role[r.directors..r.directors + 4].fill(Role::Director(k));
+        }
+        let mut dependents = Vec::new();
+        let mut terms = Vec::new();
+        let mut slopes = Vec::new();
+        let mut joints = Vec::new();
+        for j in &trees {
+            gone(j.constraint, &mut role);
+            let mut pair = [0; 2];
+            for (slot, recipe) in pair.iter_mut().zip(&j.rows) {
+                *slot = dependents.len();
+                role[recipe.coordinate] = Role::Centre(dependents.len());
+                let first = terms.len();
+                terms.extend_from_slice(&recipe.terms);
+                slopes.extend(recipe.terms.iter().map(|t| -t.1 / recipe.coefficient));
+                dependents.push(Dependent {
+                    coordinate: recipe.coordinate,
+                    coefficient: recipe.coefficient,
+                    constant: recipe.constant,
+                    terms: first..terms.len(),
+                });
+            }
+            joints.push(Joint {
+                dependents: pair,
+                multiplier: n + row_of(j.constraint),
+            });
+        }
+        let mut reduction = Self {
+            ptr: Vec::new(),
+            index: Vec::new(),
+            unit: Vec::new(),
+            runs: Vec::new(),
+            weighted: Vec::new(),
+            slots: Vec::new(),
+            passive,
+            dependents,
+            terms,
+            slopes,
+            updates: Vec::new(),
+            joints,
+            eliminated,
+            coordinates: 0,
+            unknowns: 0,
+            residual_scale: Vec::new(),
+        };
+        let rigidity: Vec<usize> = system
+            .rotors
+            .iter()
+            .map(|r| n + row_of(r.rigidity))
+            .collect();
+        reduction.number(system, &role, (residual_scale, &rigidity));
+        Some(reduction)
+    }
+
+    /// The reduced indices of the kept unknowns and angles, the entries of every full unknown
+    /// and the weight updates of the tree centres (`rigidity`: each rotor's first rigidity
+    /// multiplier).
+    fn number(&mut self, system: &System, role: &[Role], (scale, rigidity): (&[f64], &[usize])) {
+        let n = system.dim();
+        let mut own = vec![u32::MAX; role.len()];
+        let mut next = 0u32;
+        for (i, r) in role.iter().enumerate() {
+            if i == n {
+                self.coordinates = next as usize;
+            }
+            match *r {
+                Role::Kept => {
+                    if i < n {
+                        self.residual_scale.push(scale[i]);
+                    }
+                }
+                Role::Director(k) if system.rotors[k].directors == i => {
+                    self.slots.push(Slot {
+                        directors: i,
+                        angle: next as usize,
+                        multipliers: rigidity[k],
+                    });
+                    // The angle's row is Σ J d_mid · r_d: its mass is E1 + E2.
+                    let inertia = 1.0 / (2.0 * scale[i]) + 1.0 / (2.0 * scale[i + 2]);
+                    self.residual_scale.push(1.0 / (2.0 * inertia));
+                }
+                _ => continue,
+            }
+            own[i] = next;
+            next += 1;
+        }
+        if role.len() == n {
+            self.coordinates = next as usize;
+        }
+        self.unknowns = next as usize;
+        // Each full unknown's entries: its own, its rotor's angle, or its centre's fan.
+        let mut entries: Vec<Vec<u32>> = vec![Vec::new(); role.len()];
+        for (i, r) in role.iter().enumerate() {
+            match *r {
+                Role::Kept => entries[i].push(own[i]),
+                Role::Director(k) => entries[i].push(own[system.rotors[k].directors]),
+                _ => {}
+            }
+        }
+        for d in &self.dependents {
+            let mut fan: Vec<u32> = self.terms[d.terms.clone()]
+                .iter()
+                .flat_map(|&(t, _)| entries[t].iter().copied())
+                .collect();
+            fan.sort_unstable();
+            fan.dedup();
+            entries[d.coordinate] = fan;
+        }
+        self.ptr.push(0);
+        for (i, e) in entries.iter().enumerate() {
+            self.index.extend_from_slice(e);
+            let constant = if role[i] == Role::Kept { 1.0 } else { 0.0 };
+            self.unit.extend(e.iter().map(|_| constant));
+            self.ptr.push(self.index.len() as u32);
+        }
+        for d in &self.dependents {
+            let target = self.ptr[d.coordinate] as usize..self.ptr[d.coordinate + 1] as usize;
+            let terms = self.terms[d.terms.clone()]
+                .iter()
+                .zip(&self.slopes[d.terms.clone()]);
+            for (&(t, _), &slope) in terms {
+                for e in self.range(t) {
+                    let at = self.index[target.clone()]
+                        .binary_search(&self.index[e])
+                        .expect("a centre depends on every unknown of its terms");
+                    self.updates
+                        .push(((target.start + at) as u32, e as u32, slope));
+                }
+            }
+        }
+        self.weighted = (0..n)
+            .filter(|&i| matches!(role[i], Role::Director(_) | Role::Centre(_)))
+            .collect();
+        self.runs = kept_runs(role, &own, n);
+    }
+
+    /// Full unknown i's entries.
+    fn range(&self, i: usize) -> std::ops::Range<usize> {
+        self.ptr[i] as usize..self.ptr[i + 1] as usize
+    }
+
+    /// Number of reduced unknowns.
+    pub fn unknowns(&self) -> usize {
+        self.unknowns
+    }
+
+    /// Number of reduced coordinates (the rows scaled as momentum rows).
+    pub fn coordinates(&self) -> usize {
+        self.coordinates
+    }
+
+    /// The constraints eliminated: the rotors' rigidity, the left-out angles' and the tree
+    /// joints.
+    pub fn eliminated(&self) -> impl Iterator<Item = usize> + '_ {
+        self.eliminated.iter().copied()
+    }
+
+    /// The reduced guess from the guesses of q_{n+1}, λ̄ and μ, set into `frame` (made on
+    /// first use): τ of the turn of d_{1,n} towards the guessed d_{1,n+1},
+    /// tan(φ/2) = sin φ/(1 + cos φ). The angles' rows are scaled by their inertia at q_n.
+    pub fn start(&self, q0: &[f64], guesses: [&[f64]; 3], frame: &mut Option<Frame>) -> Vec<f64> {
+        let full = self.ptr.len() - 1;
+        let frame = frame.get_or_insert_with(|| Frame {
+            x: vec![0.0; full],
+            r: vec![0.0; full],
+            dq: vec![0.0; q0.len()],
+            offsets: vec![0.0; self.dependents.len()],
+            left: self.unit.clone(),
+            right: self.unit.clone(),
+            carried: vec![0.0; q0.len()],
+            at: Vec::new(),
+        });
+        let mut offset = 0;
+        for g in guesses {
+            frame.x[offset..offset + g.len()].copy_from_slice(g);
+            offset += g.len();
+        }
+        let x = &frame.x;
+        let n = q0.len();
+        let mut u = vec![0.0; self.unknowns];
+        for &(f, r, len) in &self.runs {
+            if f < n {
+                for k in 0..len {
+                    u[r + k] = x[f + k] - q0[f + k];
+                }
+            } else {
+                u[r..r + len].copy_from_slice(&x[f..f + len]);
+            }
+        }
+        for slot in &self.slots {
+            let (d0, d) = (&q0[slot.directors..], &x[slot.directors..]);
+            let (c, s) = (d0[0] * d[0] + d0[1] * d[1], d0[0] * d[1] - d0[1] * d[0]);
+            u[slot.angle] = s / (c.hypot(s) + c);
+        }
+        for (d, offset) in self.dependents.iter().zip(frame.offsets.iter_mut()) {
+            let sum: f64 = self.terms[d.terms.clone()]
+                .iter()
+                .map(|&(t, g)| g * q0[t])
+                .sum();
+            *offset = d.coefficient * q0[d.coordinate] + d.constant + sum;
+        }
+        u
+    }
+
+    /// 1/(2 M) of each reduced coordinate's row: a kept coordinate's own, an angle's
+    /// 1/(2 (E1 + E2)) (its body's directors'), as the full step scales them: the rows of a
+    /// tree's angles also carry the forces on the centres that follow them, but the iteration
+    /// is held to the full step's stopping rule, and so to its energy balance.
+    pub fn residual_scale(&self) -> &[f64] {
+        &self.residual_scale
+    }
+
+    /// Sets the frame's full unknowns, their steps q_{n+1} − q_n and the directors' left
+    /// weights to the reduced point `u`: d_{n+1} = R(φ) d_n, left weights J d_{n+1/2}, and the tree centres
+    /// from their joints, in the order of the trees. The steps are computed as such, not as
+    /// differences of positions: the inertia terms 2M(q_{n+1} − q_n − Δt v_n)/Δt² amplify a
+    /// rounding of q_{n+1} by 2/Δt², and a centre that follows a chain of joints would carry
+    /// the roundings of all of them into the angles' rows, a noise above the stopping
+    /// tolerance. Each centre's step also takes up its joint's residual Φ(q_n), so the joints
+    /// do not drift.
+    pub fn expand(&self, q0: &[f64], u: &[f64], frame: &mut Frame) {
+        let n = frame.dq.len();
+        for &(f, r, len) in &self.runs {
+            if f < n {
+                frame.dq[f..f + len].copy_from_slice(&u[r..r + len]);
+                let steps = frame.dq[f..f + len].iter().zip(&q0[f..f + len]);
+                for (x, (d, q)) in frame.x[f..f + len].iter_mut().zip(steps) {
+                    *x = q + d;
+                }
+            } else {
+                frame.x[f..f + len].copy_from_slice(&u[r..r + len]);
+            }
+        }
+        for s in &self.slots {
+            let tau = u[s.angle];
+            let sine = 2.0 * tau / (1.0 + tau * tau);
+            // cos φ − 1 = −τ sin φ, without the cancellation of 1 − 2τ²/(1 + τ²) − 1.
+            let versine = -tau * sine;
+            for d in [s.directors, s.directors + 2] {
+                let old = [q0[d], q0[d + 1]];
+                let step = [
+                    versine * old[0] - sine * old[1],
+                    versine * old[1] + sine * old[0],
+                ];
+                frame.dq[d..d + 2].copy_from_slice(&step);
+                frame.x[d] = old[0] + step[0];
+                frame.x[d + 1] = old[1] + step[1];
+                let (e, f) = (self.ptr[d] as usize, self.ptr[d + 1] as usize);
+                frame.left[e] = -(old[1] + 0.5 * step[1]);
+                frame.left[f] = old[0] + 0.5 * step[0];
+            }
+        }
+        for (d, &offset) in self.dependents.iter().zip(&frame.offsets) {
+            let sum: f64 = self.terms[d.terms.clone()]
+                .iter()
+                .map(|&(t, g)| g * frame.dq[t])
+                .sum();
+            let step = -(offset + sum) / d.coefficient;
+            frame.dq[d.coordinate] = step;
+            frame.x[d.coordinate] = q0[d.coordinate] + step;
+        }
+    }
+
+    /// The frame's right weights 2/(1 + τ²) J d_{n+1}, and the tree centres' left and right
+    /// weights, at the reduced point `u` the frame was expanded to (the Newton matrix needs
+    /// them, the residual not).
+    pub fn matrix_weights(&self, u: &[f64], frame: &mut Frame) {
+        for s in &self.slots {
+            let tau = u[s.angle];
+            let w = 2.0 / (1.0 + tau * tau);
+            for d in [s.directors, s.directors + 2] {
+                let (e, f) = (self.ptr[d] as usize, self.ptr[d + 1] as usize);
+                (frame.right[e], frame.right[f]) = (-w * frame.x[d + 1], w * frame.x[d]);
+            }
+        }
+        for d in &self.dependents {
+            let range = self.range(d.coordinate);
+            frame.left[range.clone()].fill(0.0);
+            frame.right[range].fill(0.0);
+        }
+        let (left, right) = (&mut frame.left, &mut frame.right);
+        for &(to, from, slope) in &self.updates {
+            let (to, from) = (to as usize, from as usize);
+            left[to] += slope * left[from];
+            right[to] += slope * right[from];
+        }
+    }
+
+    /// Marks the frame's residual as evaluated at `u`.
+    pub fn evaluated(&self, u: &[f64], frame: &mut Frame) {
+        frame.at.clear();
+        frame.at.extend_from_slice(u);
+    }
+
+    /// Whether the frame's residual was evaluated at `u`.
+    pub fn holds(&self, u: &[f64], frame: &Frame) -> bool {
+        frame.at == u
+    }
+
+    /// The reduced residual T_Lᵀ r of the frame's full residual into `out`: the rows of the
+    /// tree centres are first carried onto the rows they follow from (the transpose of
+    /// [`Reduction::expand`]'s recursion, from the leaves in, into the frame's `carried`
+    /// rows), then each angle's row is Σ J d_{n+1/2} · r_d over its body's directors.
+    pub fn project(&self, frame: &mut Frame, out: &mut [f64]) {
+        let n = frame.carried.len();
+        frame.carried.copy_from_slice(&frame.r[..n]);
+        let carried = &mut frame.carried;
+        for d in self.dependents.iter().rev() {
+            let f = carried[d.coordinate];
+            for (&(t, _), &slope) in self.terms[d.terms.clone()]
+                .iter()
+                .zip(&self.slopes[d.terms.clone()])
+            {
+                carried[t] += slope * f;
+            }
+        }
+        for &(f, r, len) in &self.runs {
+            let from = if f < n {
+                &carried[f..f + len]
+            } else {
+                &frame.r[f..f + len]
+            };
+            out[r..r + len].copy_from_slice(from);
+        }
+        for s in &self.slots {
+            let d = s.directors;
+            out[s.angle] = (d..d + 4)
+                .map(|i| frame.left[self.ptr[i] as usize] * carried[i])
+                .sum();
+        }
+    }
+
+    /// Writes the multipliers of the tree joints (from the leaves in: each joint balances its
+    /// body's centre rows, f_x + a λ = 0, and its forces go into the rows it acts on) and then
+    /// the rigidity multipliers that balance the frame's director rows, f_{d1} + λ1 d1 + λ3 d2
+    /// = 0 and f_{d2} + λ2 d2 + λ3 d1 = 0 at the mid-point (d1 ⟂ d2 there, |d1| = |d2|), into
+    /// the frame's full unknowns.
+    pub fn recover_multipliers(&self, frame: &mut Frame) {
+        for j in self.joints.iter().rev() {
+            for (k, &dep) in j.dependents.iter().enumerate() {
+                let d = &self.dependents[dep];
+                let lambda = -frame.r[d.coordinate] / d.coefficient;
+                frame.x[j.multiplier + k] = lambda;
+                frame.r[d.coordinate] += d.coefficient * lambda;
+                for &(t, g) in &self.terms[d.terms.clone()] {
+                    frame.r[t] += g * lambda;
+                }
+            }
+        }
+        for s in &self.slots {
+            let d = s.directors;
+            // J d_mid = (−m_y, m_x) is the left weight, so m = (left_y, −left_x).
+            let left = |k: usize| frame.left[self.ptr[k] as usize];
+            let mid = |k: usize| [left(k + 1), -left(k)];
+            let (m1, m2) = (mid(d), mid(d + 2));
+            let (f1, f2) = (&frame.r[d..d + 2], &frame.r[d + 2..d + 4]);
+            let dot = |a: [f64; 2], b: &[f64]| a[0] * b[0] + a[1] * b[1];
+            let size = dot(m1, &m1);
+            let l = s.multipliers;
+            frame.x[l] = -dot(m1, f1) / size;
+            frame.x[l + 1] = -dot(m2, f2) / dot(m2, &m2);
+            frame.x[l + 2] = -(dot(m2, f1) + dot(m1, f2)) / (size + dot(m2, &m2));
+        }
+    }
+
+    /// Adds the turn of the projection, ∂(J d_{n+1/2})/∂τ · r_d = −Σ_i d_{i,n+1}·r_{d_i}/(1 + τ²)
+    /// over the body's directors (their rows carrying the tree centres' that follow them, as
+    /// [`Reduction::project`] left them), to each angle's diagonal, at the reduced point `u`
+    /// of the frame's residual.
+    pub fn add_curvature(&self, u: &[f64], frame: &Frame, sink: &mut dyn Sink) {
+        for s in &self.slots {
+            let tau = u[s.angle];
+            let d = s.directors;
+            let turn: f64 = (d..d + 4).map(|i| frame.x[i] * frame.carried[i]).sum();
+            sink.add(s.angle, s.angle, -turn / (1.0 + tau * tau));
+        }
+    }
+
+    /// Sets each left-out angle to the root of its constraint nearest its guess, Θ =
+    /// atan2(b, a) + kπ with `ab(constraint, q_{n+1})` = (a, b), its multiplier to zero and
+    /// its constraint's row of the frame's residual to a sin Θ − b cos Θ (round-off).
+    pub fn close_angles(
+        &self,
+        q0: &[f64],
+        frame: &mut Frame,
+        ab: impl Fn(usize, &[f64]) -> (f64, f64),
+    ) {
+        for p in &self.passive {
+            let (a, b) = ab(p.constraint, &frame.x);
+            let alpha = b.atan2(a);
+            let guess = frame.x[p.theta];
+            let turns = ((guess - alpha) / std::f64::consts::PI).round();
+            let theta = alpha + turns * std::f64::consts::PI;
+            frame.x[p.theta] = theta;
+            frame.dq[p.theta] = theta - q0[p.theta];
+            frame.x[p.multiplier] = 0.0;
+            let (sine, cosine) = theta.sin_cos();
+            frame.r[p.multiplier] = a * sine - b * cosine;
+        }
+    }
+
+    /// The sink that takes the full Newton matrix's entries to the reduced one.
+    pub fn sink<'a>(&'a self, frame: &'a Frame, inner: &'a mut dyn Sink) -> ReducedSink<'a> {
+        ReducedSink {
+            inner,
+            reduction: self,
+            frame,
+        }
+    }
+}
+
+/// Adds left_e right_f A_ij at (index_e, index_f) for every entry e of row i and f of column
+/// j, dropping eliminated rows and columns (they have none).
+pub struct ReducedSink<'a> {
+    inner: &'a mut dyn Sink,
+    reduction: &'a Reduction,
+    frame: &'a Frame,
+}
+
+impl Sink for ReducedSink<'_> {
+    fn add(&mut self, row: usize, col: usize, value: f64) {
+        let (red, f) = (self.reduction, self.frame);
+        let (rows, cols) = (red.range(row), red.range(col));
+        self.inner.add_outer(
+            (&red.index[rows.clone()], &f.left[rows]),
+            (&red.index[cols.clone()], &f.right[cols]),
+            value,
+        );
+    }
+}
+
+/// The full unknowns kept as they are, as runs of consecutive indices on both sides (`own`
+/// their reduced indices).
+fn kept_runs(role: &[Role], own: &[u32], n: usize) -> Vec<(usize, usize, usize)> {
+    let mut runs: Vec<(usize, usize, usize)> = Vec::new();
+    for (i, &k) in own.iter().enumerate() {
+        if role[i] != Role::Kept {
+            continue;
+        }
+        let k = k as usize;
+        match runs.last_mut() {
+            Some((f, r, len)) if *f + *len == i && *r + *len == k && i != n => *len += 1,
+            _ => runs.push((i, k, 1)),
+        }
+    }
+    runs
+}
+
+/// Marks `coordinates` as acted on; `false` if the element does not know its coordinates.
+fn mark(touched: &mut [bool], coordinates: Option<Vec<usize>>) -> bool {
+    coordinates
+        .map(|c| c.into_iter().for_each(|k| touched[k] = true))
+        .is_some()
+}
+
+/// The augmented angles (constraint, Θ) that nothing but their own constraint acts on: none
+/// if an element does not say which coordinates it acts on.
+fn passive_angles(system: &System) -> Vec<(usize, usize)> {
+    let mut touched = vec![false; system.dim()];
+    let known = system
+        .potentials
+        .iter()
+        .all(|p| mark(&mut touched, p.coordinates()))
+        && system
+            .dissipators
+            .iter()
+            .all(|d| mark(&mut touched, d.coordinates()))
+        && system
+            .inputs
+            .iter()
+            .all(|f| mark(&mut touched, f.coordinates()))
+        && system
+            .servos
+            .iter()
+            .all(|c| mark(&mut touched, c.coordinates()));
+    if !known {
+        return Vec::new();
+    }
+    for a in &system.actuators {
+        touched[a.coordinate] = true;
+    }
+    let mut angles = Vec::new();
+    let mut forms = vec![0usize; system.dim()];
+    for (k, c) in system.constraints.iter().enumerate() {
+        if let Some(functions) = c.quadratic_functions() {
+            functions
+                .iter()
+                .flat_map(|f| f.support())
+                .for_each(|i| touched[i] = true);
+        } else if let Some(p) = c.product_form() {
+            p.a.support()
+                .chain(p.b.support())
+                .for_each(|i| touched[i] = true);
+            forms[p.theta] += 1;
+            angles.push((k, p.theta));
+        } else {
+            return Vec::new();
+        }
+    }
+    angles.retain(|&(_, t)| system.mass[t] == 0.0 && !touched[t] && forms[t] == 1);
+    angles
+}
