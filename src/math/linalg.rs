@@ -465,7 +465,9 @@ impl Sink for Slots<'_> {
         let values = &mut *self.values;
         for (row, &l) in slots.chunks_exact(cols.len()).zip(row_weights) {
             for (&k, &r) in row.iter().zip(col_weights) {
-                values[k] += l * r * value;
+                // SAFETY: every slot is the position of an entry of the pattern, below
+                // values.len() (build_pattern).
+                unsafe { *values.get_unchecked_mut(k) += l * r * value };
             }
         }
     }
