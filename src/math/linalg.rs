@@ -442,6 +442,10 @@ impl Sink for Slots<'_> {
         (cols, col_weights): (&[u32], &[f64]),
         value: f64,
     ) {
+        if let ([i], [j], [l], [r]) = (rows, cols, row_weights, col_weights) {
+            // One entry (a kept unknown or a director on both sides), as `add` takes it.
+            return self.add(*i as usize, *j as usize, l * r * value);
+        }
         let start = self.next;
         let end = start + rows.len() * cols.len();
         self.next = end;

@@ -203,6 +203,8 @@ pub struct BemStepper<'s> {
     reduction: Option<Reduction>,
     /// The reduced iteration's frame, kept between steps.
     frame: Option<Frame>,
+    /// The Newton iteration's work vectors, kept between steps.
+    buffers: [Vec<f64>; 3],
 }
 
 /// The rows of one constraint, and where its functions are in the bank if they are packed
@@ -285,6 +287,7 @@ impl<'s> BemStepper<'s> {
             servo_rows: system.servo_count(),
             reduction,
             frame: None,
+            buffers: Default::default(),
         }
     }
 
@@ -766,80 +769,91 @@ impl<'s> BemStepper<'s> {
                 "the number of actuators differs from the number of servo equations",
             ));
         }
-        let mut r = vec![0.0; x.len()];
-        self.iteration_residual(start, &x, &mut r, frame);
-        let mut norm = self.iteration_norm(start, &r);
-        // The trial point of the line search and its residual.
-        let (mut trial, mut rt) = (x.clone(), r.clone());
-        let mut previous = f64::INFINITY;
-        // The factorisation of the previous step serves as the chord matrix of the first
-        // iteration: between steps the matrix changes by O(Δt).
-        let reuse = self.reuses_across_steps();
-        // A chord iteration must contract the residual tenfold, or the matrix is assembled
-        // and factorised afresh (the sparse refactorisation on fixed pivots costs about three
-        // solves, so a slower chord is not worth keeping).
-        let chord_contraction = 0.1;
-        let mut factored = reuse && self.factored_dt == Some(start.dt);
-        let mut factorisations = 0usize;
-        let mut last_fresh = false;
-        self.anderson.reset();
-        // Whether the last iteration tried an accelerated step (the line search replaces one
-        // that does not reduce the residual by the chord step).
-        let mut acceleration_tried = false;
-        // Multipliers weighted into coordinate units like the momentum rows.
-        let multiplier_weight = self.mean_residual_scale * start.dt * start.dt;
-        for iteration in 0..=self.settings.max_iterations {
-            if !norm.is_finite() {
-                return Err(fail(iteration, norm, "non-finite residual"));
-            }
-            let level = self.iteration_level(&x, n, frame);
-            if self.stops(norm, previous, last_fresh, level) {
-                let counts = (iteration, factorisations);
-                return Ok(self.converged(start, (&x, &r), frame, counts, norm));
-            }
-            if iteration == self.settings.max_iterations {
-                break;
-            }
-            // Chord iterations: the factorisation of the first iteration is reused while it
-            // still contracts the residual by `chord_contraction` per iteration; otherwise the
-            // matrix is assembled and factorised anew (full Newton). A chord iteration that
-            // contracts poorly gets one accelerated step first, where two chord steps of this
-            // matrix are at hand: it usually mends the few stale directions for the price of
-            // an iteration.
-            let refactor = !factored
-                || (norm > chord_contraction * previous
-                    && (acceleration_tried || !self.anderson.ready()));
-            last_fresh = refactor;
-            let dx = self.newton_direction(
-                start,
-                (&x, &r, frame),
-                refactor,
-                (&mut factored, &mut factorisations, &mut last_fresh),
-            );
-            let Some(mut dx) = dx else {
-                return Err(fail(iteration, norm, "singular Newton matrix"));
-            };
-            // Chord steps of one matrix are combined (Anderson); a fresh matrix starts anew.
-            if last_fresh {
-                self.anderson.reset();
-            }
-            let mut accelerated = self.anderson.push(&x, &mut dx, n, multiplier_weight);
-            acceleration_tried = accelerated;
-            // Full Newton step, halved while it does not reduce the residual (steep friction
-            // laws make plain Newton overshoot); near round-off the full step is taken.
-            let nt = self.newton_line_search(
-                start,
-                (&x, &mut dx),
-                (&mut trial, &mut rt, frame),
-                (norm, level),
-                &mut accelerated,
-            );
-            previous = norm;
-            std::mem::swap(&mut x, &mut trial);
-            std::mem::swap(&mut r, &mut rt);
-            norm = nt;
+        // The residual, the line search's trial point and its residual: kept from step to
+        // step (a fresh allocation for each costs about 4 % of a step on small chains).
+        let [mut r, mut trial, mut rt] = std::mem::take(&mut self.buffers);
+        for v in [&mut r, &mut trial, &mut rt] {
+            v.clear();
+            v.resize(x.len(), 0.0);
         }
-        Err(fail(self.settings.max_iterations, norm, "no convergence"))
+        let result = 'newton: {
+            self.iteration_residual(start, &x, &mut r, frame);
+            let mut norm = self.iteration_norm(start, &r);
+            // The trial point of the line search and its residual.
+            trial.copy_from_slice(&x);
+            rt.copy_from_slice(&r);
+            let mut previous = f64::INFINITY;
+            // The factorisation of the previous step serves as the chord matrix of the first
+            // iteration: between steps the matrix changes by O(Δt).
+            let reuse = self.reuses_across_steps();
+            // A chord iteration must contract the residual tenfold, or the matrix is assembled
+            // and factorised afresh (the sparse refactorisation on fixed pivots costs about three
+            // solves, so a slower chord is not worth keeping).
+            let chord_contraction = 0.1;
+            let mut factored = reuse && self.factored_dt == Some(start.dt);
+            let mut factorisations = 0usize;
+            let mut last_fresh = false;
+            self.anderson.reset();
+            // Whether the last iteration tried an accelerated step (the line search replaces one
+            // that does not reduce the residual by the chord step).
+            let mut acceleration_tried = false;
+            // Multipliers weighted into coordinate units like the momentum rows.
+            let multiplier_weight = self.mean_residual_scale * start.dt * start.dt;
+            for iteration in 0..=self.settings.max_iterations {
+                if !norm.is_finite() {
+                    break 'newton Err(fail(iteration, norm, "non-finite residual"));
+                }
+                let level = self.iteration_level(&x, n, frame);
+                if self.stops(norm, previous, last_fresh, level) {
+                    let counts = (iteration, factorisations);
+                    break 'newton Ok(self.converged(start, (&x, &r), frame, counts, norm));
+                }
+                if iteration == self.settings.max_iterations {
+                    break;
+                }
+                // Chord iterations: the factorisation of the first iteration is reused while it
+                // still contracts the residual by `chord_contraction` per iteration; otherwise the
+                // matrix is assembled and factorised anew (full Newton). A chord iteration that
+                // contracts poorly gets one accelerated step first, where two chord steps of this
+                // matrix are at hand: it usually mends the few stale directions for the price of
+                // an iteration.
+                let refactor = !factored
+                    || (norm > chord_contraction * previous
+                        && (acceleration_tried || !self.anderson.ready()));
+                last_fresh = refactor;
+                let dx = self.newton_direction(
+                    start,
+                    (&x, &r, frame),
+                    refactor,
+                    (&mut factored, &mut factorisations, &mut last_fresh),
+                );
+                let Some(mut dx) = dx else {
+                    break 'newton Err(fail(iteration, norm, "singular Newton matrix"));
+                };
+                // Chord steps of one matrix are combined (Anderson); a fresh matrix starts anew.
+                if last_fresh {
+                    self.anderson.reset();
+                }
+                let mut accelerated = self.anderson.push(&x, &mut dx, n, multiplier_weight);
+                acceleration_tried = accelerated;
+                // Full Newton step, halved while it does not reduce the residual (steep friction
+                // laws make plain Newton overshoot); near round-off the full step is taken.
+                let nt = self.newton_line_search(
+                    start,
+                    (&x, &mut dx),
+                    (&mut trial, &mut rt, frame),
+                    (norm, level),
+                    &mut accelerated,
+                );
+                previous = norm;
+                std::mem::swap(&mut x, &mut trial);
+                std::mem::swap(&mut r, &mut rt);
+                norm = nt;
+            }
+            Err(fail(self.settings.max_iterations, norm, "no convergence"))
+        };
+        self.buffers = [r, trial, rt];
+        result
     }
 }
 

@@ -401,14 +401,25 @@ pub fn energy_step(
         .iter()
         .map(|d| d.dissipation(q0, q1, dt))
         .sum();
-    let mut loads = vec![0.0; q0.len()];
-    for f in &system.inputs {
-        f.add_force(start.t + 0.5 * dt, q0, q1, &mut loads);
-    }
-    for (a, u) in system.actuators.iter().zip(mu) {
-        loads[a.coordinate] += u;
-    }
-    let work: f64 = (0..q0.len()).map(|i| loads[i] * (q1[i] - q0[i])).sum();
+    // The drives' work, and the loads' where there are any (no n-vector per step without).
+    let drives: f64 = system
+        .actuators
+        .iter()
+        .zip(mu)
+        .map(|(a, u)| u * (q1[a.coordinate] - q0[a.coordinate]))
+        .sum();
+    let work = if system.inputs.is_empty() {
+        drives
+    } else {
+        let mut loads = vec![0.0; q0.len()];
+        for f in &system.inputs {
+            f.add_force(start.t + 0.5 * dt, q0, q1, &mut loads);
+        }
+        drives
+            + (0..q0.len())
+                .map(|i| loads[i] * (q1[i] - q0[i]))
+                .sum::<f64>()
+    };
     let kinetic = system.kinetic_energy(v1);
     let potential = system.potential_energy(q1);
     let residual = (kinetic + potential) - previous.hamiltonian() + dissipation - work;

@@ -40,6 +40,9 @@ use crate::model::System;
 
 pub mod tree;
 
+/// The mark of a weight update that sets its destination (the first one into it).
+const FIRST: u32 = 1 << 31;
+
 /// One planar body whose orientation is reduced to an angle.
 #[derive(Debug, Clone, Copy)]
 struct Slot {
@@ -98,7 +101,8 @@ pub struct Reduction {
     slots: Vec<Slot>,
     passive: Vec<Passive>,
     /// Tree centres in the order they are evaluated, their terms, and the weight updates
-    /// (destination entry, source entry, −g_t/a) in the same order.
+    /// (destination entry, source entry, −g_t/a) in the same order, a destination's first
+    /// marked by [`FIRST`] (it sets the weight, the later ones add to it).
     dependents: Vec<Dependent>,
     terms: Vec<(usize, f64)>,
     /// −g_t/a of each term: ∂x_i/∂q_t.
@@ -294,12 +298,17 @@ impl Reduction {
             entries[d.coordinate] = fan;
         }
         self.ptr.push(0);
+        assert!(
+            entries.iter().map(Vec::len).sum::<usize>() < FIRST as usize,
+            "fewer than 2³¹ entries"
+        );
         for (i, e) in entries.iter().enumerate() {
             self.index.extend_from_slice(e);
             let constant = if role[i] == Role::Kept { 1.0 } else { 0.0 };
             self.unit.extend(e.iter().map(|_| constant));
             self.ptr.push(self.index.len() as u32);
         }
+        let mut set = vec![false; self.index.len()];
         for d in &self.dependents {
             let target = self.ptr[d.coordinate] as usize..self.ptr[d.coordinate + 1] as usize;
             let terms = self.terms[d.terms.clone()]
@@ -310,8 +319,10 @@ impl Reduction {
                     let at = self.index[target.clone()]
                         .binary_search(&self.index[e])
                         .expect("a centre depends on every unknown of its terms");
-                    self.updates
-                        .push(((target.start + at) as u32, e as u32, slope));
+                    let to = target.start + at;
+                    let first = if set[to] { 0 } else { FIRST };
+                    set[to] = true;
+                    self.updates.push((to as u32 | first, e as u32, slope));
                 }
             }
         }
@@ -460,16 +471,16 @@ impl Reduction {
                 (frame.right[e], frame.right[f]) = (-w * frame.x[d + 1], w * frame.x[d]);
             }
         }
-        for d in &self.dependents {
-            let range = self.range(d.coordinate);
-            frame.left[range.clone()].fill(0.0);
-            frame.right[range].fill(0.0);
-        }
         let (left, right) = (&mut frame.left, &mut frame.right);
         for &(to, from, slope) in &self.updates {
-            let (to, from) = (to as usize, from as usize);
-            left[to] += slope * left[from];
-            right[to] += slope * right[from];
+            let (at, from) = ((to & !FIRST) as usize, from as usize);
+            let (l, r) = (slope * left[from], slope * right[from]);
+            if to & FIRST != 0 {
+                (left[at], right[at]) = (l, r);
+            } else {
+                left[at] += l;
+                right[at] += r;
+            }
         }
     }
 
@@ -608,11 +619,24 @@ impl Sink for ReducedSink<'_> {
     fn add(&mut self, row: usize, col: usize, value: f64) {
         let (red, f) = (self.reduction, self.frame);
         let (rows, cols) = (red.range(row), red.range(col));
-        self.inner.add_outer(
-            (&red.index[rows.clone()], &f.left[rows]),
-            (&red.index[cols.clone()], &f.right[cols]),
-            value,
-        );
+        if rows.is_empty() || cols.is_empty() {
+            return;
+        }
+        // SAFETY: the ranges ascend within the entries (`number`), and a frame's weights have
+        // one value per entry (`start`).
+        let (row_entries, col_entries) = unsafe {
+            (
+                (
+                    red.index.get_unchecked(rows.clone()),
+                    f.left.get_unchecked(rows),
+                ),
+                (
+                    red.index.get_unchecked(cols.clone()),
+                    f.right.get_unchecked(cols),
+                ),
+            )
+        };
+        self.inner.add_outer(row_entries, col_entries, value);
     }
 }
 
