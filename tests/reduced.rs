@@ -9,8 +9,10 @@ use common::*;
 use servodyn::math::linalg::{DenseMatrix, SolverKind};
 use servodyn::model::servo::Servo;
 use servodyn::model::{Dissipative, Input, Potential};
+use servodyn::scenario::Scenario;
 use servodyn::scheme::bem::{BemStepper, NewtonSettings, StepStart};
 use servodyn::scheme::reduced::tree::FAN_LIMIT;
+use servodyn::scheme::simulate::Trajectory;
 
 #[test]
 fn the_reduced_newton_matrix_is_the_derivative_of_the_reduced_residual() {
@@ -144,30 +146,42 @@ fn the_newton_table_turns_the_reduction_off() {
     );
 }
 
-/// On the bench chain (no friction, no drives) the joint angles leave the iteration: five
-/// unknowns per link remain (x, y, τ and a revolute joint's two multipliers), and the run,
-/// angles included, is the full step's to round-off. A joint with friction keeps its angle.
-#[test]
-fn angles_nothing_acts_on_leave_the_iteration_and_follow_their_constraint() {
-    let links = 5;
-    let s = from_text(&servodyn::bench::chain_scenario(links, 2000, 1e-3));
-    let sys = &s.mechanism.system;
-    let stepper = BemStepper::new(sys, s.newton);
-    assert_eq!(stepper.reduction().unwrap().unknowns(), links);
+/// The bench chain of `links` over `steps`, its reduced unknowns, and three runs: on the
+/// default (reduced) path, on the full path (dense LU, full unknowns), and on the full path from
+/// a start changed by one ulp (the yardstick of the round-off the chain amplifies, as in
+/// tests/solvers.rs).
+fn chain_runs(links: usize, steps: usize) -> (Scenario, usize, [Trajectory; 3]) {
+    let s = from_text(&servodyn::bench::chain_scenario(links, steps, 1e-3));
+    let m = &s.mechanism;
+    let unknowns = BemStepper::new(&m.system, s.newton)
+        .reduction()
+        .unwrap()
+        .unknowns();
     let full = NewtonSettings {
         reduce: false,
         solver: SolverKind::Dense,
         ..s.newton
     };
-    let m = &s.mechanism;
-    let a = run(&s);
     let full_run = |q0: Vec<f64>| {
         servodyn::scheme::simulate::simulate(&m.system, q0, m.v0.clone(), s.grid, full).unwrap()
     };
-    let b = full_run(m.q0.clone());
-    // The chain amplifies round-off: a one-ulp change of its start is the yardstick, as in
-    // tests/solvers.rs.
-    let kicked = full_run(m.q0.iter().map(|q| q * (1.0 + f64::EPSILON)).collect());
+    let runs = [
+        run(&s),
+        full_run(m.q0.clone()),
+        full_run(m.q0.iter().map(|q| q * (1.0 + f64::EPSILON)).collect()),
+    ];
+    (s, unknowns, runs)
+}
+
+/// On the bench chain (no friction, no drives) the joint angles and the hinges leave the
+/// iteration: one unknown per link remains (its angle), and the run, angles included, is the
+/// full step's to round-off. A joint with friction keeps its angle.
+#[test]
+fn angles_nothing_acts_on_leave_the_iteration_and_follow_their_constraint() {
+    let links = 5;
+    let (s, unknowns, [a, b, kicked]) = chain_runs(links, 2000);
+    assert_eq!(unknowns, links);
+    let m = &s.mechanism;
     let (gap, ulp) = (max_gap(&a.q, &b.q), max_gap(&kicked.q, &b.q));
     let angles: Vec<usize> = m.coordinates.iter().map(|c| c.coordinate).collect();
     let turned = a.q.iter().map(|q| q[angles[1]].abs()).fold(0.0, f64::max);
@@ -201,23 +215,9 @@ fn angles_nothing_acts_on_leave_the_iteration_and_follow_their_constraint() {
 #[test]
 fn a_long_chain_is_reduced_in_blocks_that_solve_the_full_step() {
     let links = 20;
-    let s = from_text(&servodyn::bench::chain_scenario(links, 400, 1e-3));
-    let sys = &s.mechanism.system;
-    let stepper = BemStepper::new(sys, s.newton);
+    let (_, unknowns, [a, b, kicked]) = chain_runs(links, 400);
     let roots = (links - FAN_LIMIT).div_ceil(FAN_LIMIT - 2);
-    assert_eq!(stepper.reduction().unwrap().unknowns(), links + 4 * roots);
-    let full = NewtonSettings {
-        reduce: false,
-        solver: SolverKind::Dense,
-        ..s.newton
-    };
-    let m = &s.mechanism;
-    let a = run(&s);
-    let full_run = |q0: Vec<f64>| {
-        servodyn::scheme::simulate::simulate(&m.system, q0, m.v0.clone(), s.grid, full).unwrap()
-    };
-    let b = full_run(m.q0.clone());
-    let kicked = full_run(m.q0.iter().map(|q| q * (1.0 + f64::EPSILON)).collect());
+    assert_eq!(unknowns, links + 4 * roots);
     let (gap, ulp) = (max_gap(&a.q, &b.q), max_gap(&kicked.q, &b.q));
     let scale = max_abs(&a.q.concat());
     let lambda_scale = max_abs(&b.lambda.concat());
