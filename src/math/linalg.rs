@@ -242,8 +242,9 @@ impl SolverKind {
 /// Up to this many unknowns the sparse Newton matrix is factorised afresh at the first
 /// iteration of every step (full Newton: one iteration per step on the chain); above, its
 /// factorisation is kept across steps as a chord matrix while it contracts the residual
-/// tenfold per iteration. On the reduced step ([`crate::scheme::reduced`]) a fresh
-/// factorisation costs little more than the chord's extra iterations save: valgrind's
+/// tenfold per iteration. On the reduced step ([`crate::scheme::reduced`], measured before
+/// the trees' joints left it) a fresh factorisation costs little more than the chord's extra
+/// iterations save: valgrind's
 /// instruction counts of `servodyn bench --one N` give 26.9k afresh against 34.6k as a chord
 /// at N = 3 (15 unknowns), 80.4k against 88.6k at N = 10, 237k against 247k at N = 30, and
 /// at N = 1000 (5000 unknowns) a fresh step takes 525-547 µs against 611-650 µs as a chord
