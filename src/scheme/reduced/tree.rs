@@ -16,8 +16,9 @@ use crate::model::System;
 /// every pair of them, so a chain's block of that many bodies is dense; past it a body becomes
 /// the root of a new block (its centre an unknown, its joint a constraint), which keeps the
 /// cost per step linear in the number of bodies. Valgrind's instructions per step of
-/// `servodyn bench --one N` at limits 4, 6, 8, 12 and 24: N = 10 77.4k, 69.9k, 72.9k, 72.4k,
-/// 72.4k; N = 30 245k, 225k, 232k, 269k, 382k; N = 100 830k, 758k, 768k, 856k, 1.36M.
+/// `servodyn bench --one N` at limits 5, 6, 7, 8 and 10: N = 10 67.2k, 61.7k, 62.6k, 64.3k,
+/// 63.2k; N = 30 209k, 201k, 203k, 207k, 218k (and at 4, 12 and 24, before the sink's last
+/// changes, more than at 6 at N = 10, 30 and 100).
 pub const FAN_LIMIT: usize = 6;
 
 /// One row of an eliminated joint, a x_i + Σ g_t q_t + c = 0, which gives the coordinate x_i.
