@@ -244,9 +244,9 @@ impl SolverKind {
 /// factorisation is kept across steps as a chord matrix while it contracts the residual
 /// tenfold per iteration. On the reduced step ([`crate::scheme::reduced`], measured before
 /// the trees' joints left it) a fresh factorisation costs little more than the chord's extra
-/// iterations save: valgrind's
-/// instruction counts of `servodyn bench --one N` give 26.9k afresh against 34.6k as a chord
-/// at N = 3 (15 unknowns), 80.4k against 88.6k at N = 10, 237k against 247k at N = 30, and
+/// iterations save: valgrind's instruction counts of `servodyn bench --one N` give 26.9k
+/// afresh against 34.6k as a chord at N = 3 (15 unknowns), 80.4k against 88.6k at N = 10,
+/// 237k against 247k at N = 30, and
 /// at N = 1000 (5000 unknowns) a fresh step takes 525-547 µs against 611-650 µs as a chord
 /// (three runs each, alternated). The limit keeps chord matrices for larger systems, where
 /// fill and ordering may make factorisations dearer than on these chains.

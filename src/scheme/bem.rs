@@ -132,18 +132,23 @@ pub struct StepSolution {
 impl StepSolution {
     /// The solution from the converged unknowns x = [q_{n+1}, λ̄, μ] of a step with `n`
     /// coordinates and `m` constraints, and the step residual r there (norm and rows);
-    /// v_{n+1} = 2(q_{n+1} − q_n)/Δt − v_n (eq. 4).
+    /// v_{n+1} = 2(q_{n+1} − q_n)/Δt − v_n (eq. 4), with q_{n+1} − q_n from `steps` where the
+    /// iteration computed them as such (the reduced step), else from x.
     pub fn from_unknowns(
         start: &StepStart,
-        x: &[f64],
+        (x, steps): (&[f64], Option<&[f64]>),
         (n, m): (usize, usize),
         saturated: Vec<bool>,
         (iterations, factorisations): (usize, usize),
         (residual, r): (f64, &[f64]),
     ) -> Self {
         let q = x[..n].to_vec();
+        let step = |i: usize| match steps {
+            Some(d) => d[i],
+            None => q[i] - start.q[i],
+        };
         let v = (0..n)
-            .map(|i| 2.0 * (q[i] - start.q[i]) / start.dt - start.v[i])
+            .map(|i| 2.0 * step(i) / start.dt - start.v[i])
             .collect();
         Self {
             q,
@@ -557,7 +562,7 @@ impl<'s> BemStepper<'s> {
         let sizes = (self.system.dim(), self.constraints);
         let free = vec![false; self.system.actuators.len()];
         let Some(red) = &self.reduction else {
-            return StepSolution::from_unknowns(start, x, sizes, free, counts, (norm, r));
+            return StepSolution::from_unknowns(start, (x, None), sizes, free, counts, (norm, r));
         };
         let f = self.frame_at(start, x, red, frame);
         let bank = &self.bank;
@@ -567,13 +572,8 @@ impl<'s> BemStepper<'s> {
         });
         red.recover_multipliers(f);
         self.eliminated_values(f);
-        let mut solution =
-            StepSolution::from_unknowns(start, &f.x, sizes, free, counts, (norm, &f.r));
-        // v_{n+1} = 2(q_{n+1} − q_n)/Δt − v_n from the steps the residual used.
-        for ((v, d), v0) in solution.v.iter_mut().zip(&f.dq).zip(start.v) {
-            *v = 2.0 * d / start.dt - v0;
-        }
-        solution
+        let unknowns = (&f.x[..], Some(&f.dq[..]));
+        StepSolution::from_unknowns(start, unknowns, sizes, free, counts, (norm, &f.r))
     }
 
     /// The frame holding the full unknowns and residual at the reduced point `x`, evaluated

@@ -197,7 +197,7 @@ fn solution(
     let n = start.q.len();
     StepSolution::from_unknowns(
         start,
-        &unknowns.physical(sys, start, x),
+        (&unknowns.physical(sys, start, x), None),
         (n, ny - n),
         active.iter().map(|b| *b != Bound::Free).collect(),
         (outer, outer + inner),

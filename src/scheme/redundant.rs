@@ -175,7 +175,7 @@ impl BemStepper<'_> {
                     let saturated = active.iter().map(|b| *b != Bound::Free).collect();
                     return Ok(StepSolution::from_unknowns(
                         start,
-                        &x,
+                        (&x, None),
                         (n, ny - n),
                         saturated,
                         (outer + 1, outer + 1 + inner),

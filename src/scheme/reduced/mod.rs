@@ -96,8 +96,6 @@ pub struct Reduction {
     unit: Vec<f64>,
     /// The unknowns kept as they are, as runs (full start, reduced start, length).
     runs: Vec<(usize, usize, usize)>,
-    /// The full unknowns with weights that change (rotor directors, tree centres), ascending.
-    weighted: Vec<usize>,
     slots: Vec<Slot>,
     passive: Vec<Passive>,
     /// Tree centres in the order they are evaluated, their terms, and the weight updates
@@ -149,8 +147,8 @@ enum Role {
     Gone,
     /// A component of rotor k's directors.
     Director(usize),
-    /// A centre coordinate given by dependent k.
-    Centre(usize),
+    /// A centre coordinate given by a tree joint's row.
+    Centre,
 }
 
 impl Reduction {
@@ -200,7 +198,7 @@ impl Reduction {
             let mut pair = [0; 2];
             for (slot, recipe) in pair.iter_mut().zip(&j.rows) {
                 *slot = dependents.len();
-                role[recipe.coordinate] = Role::Centre(dependents.len());
+                role[recipe.coordinate] = Role::Centre;
                 let first = terms.len();
                 terms.extend_from_slice(&recipe.terms);
                 slopes.extend(recipe.terms.iter().map(|t| -t.1 / recipe.coefficient));
@@ -221,7 +219,6 @@ impl Reduction {
             index: Vec::new(),
             unit: Vec::new(),
             runs: Vec::new(),
-            weighted: Vec::new(),
             slots: Vec::new(),
             passive,
             dependents,
@@ -326,9 +323,6 @@ impl Reduction {
                 }
             }
         }
-        self.weighted = (0..n)
-            .filter(|&i| matches!(role[i], Role::Director(_) | Role::Centre(_)))
-            .collect();
         self.runs = kept_runs(role, &own, n);
     }
 
@@ -355,7 +349,8 @@ impl Reduction {
 
     /// The reduced guess from the guesses of q_{n+1}, λ̄ and μ, set into `frame` (made on
     /// first use): τ of the turn of d_{1,n} towards the guessed d_{1,n+1},
-    /// tan(φ/2) = sin φ/(1 + cos φ). The angles' rows are scaled by their inertia at q_n.
+    /// tan(φ/2) = sin φ/(1 + cos φ), the kept coordinates as steps from q_n, and each tree
+    /// centre's Φ(q_n) into the frame.
     pub fn start(&self, q0: &[f64], guesses: [&[f64]; 3], frame: &mut Option<Frame>) -> Vec<f64> {
         let full = self.ptr.len() - 1;
         let frame = frame.get_or_insert_with(|| Frame {
@@ -409,8 +404,8 @@ impl Reduction {
     }
 
     /// Sets the frame's full unknowns, their steps q_{n+1} − q_n and the directors' left
-    /// weights to the reduced point `u`: d_{n+1} = R(φ) d_n, left weights J d_{n+1/2}, and the tree centres
-    /// from their joints, in the order of the trees. The steps are computed as such, not as
+    /// weights to the reduced point `u`: d_{n+1} = R(φ) d_n, left weights J d_{n+1/2}, and the
+    /// tree centres from their joints, in the order of the trees. The steps are computed as such, not as
     /// differences of positions: the inertia terms 2M(q_{n+1} − q_n − Δt v_n)/Δt² amplify a
     /// rounding of q_{n+1} by 2/Δt², and a centre that follows a chain of joints would carry
     /// the roundings of all of them into the angles' rows, a noise above the stopping
