@@ -31,6 +31,55 @@ pub trait Sink {
             }
         }
     }
+
+    /// A[i, i] += diagonal_i / divisor for every i: a diagonal block (the mass term 2M/Δt²),
+    /// in one call so that a sink can take it in one loop.
+    fn add_diagonal(&mut self, diagonal: &[f64], divisor: f64) {
+        for (i, &d) in diagonal.iter().enumerate() {
+            self.add(i, i, d / divisor);
+        }
+    }
+
+    /// [`Sink::add_outer`] of each diagonal entry diagonal_i / divisor through `map`, in order,
+    /// skipping those without entries: a diagonal block taken through a weighted map.
+    fn add_mapped_diagonal(&mut self, map: &WeightedMap<'_>, diagonal: &[f64], divisor: f64) {
+        for (i, &d) in diagonal.iter().enumerate() {
+            let (rows, cols) = map.entry(i);
+            if !rows.0.is_empty() {
+                self.add_outer(rows, cols, d / divisor);
+            }
+        }
+    }
+}
+
+/// A weighted map from one set of unknowns to another: unknown i spreads over the entries
+/// `ptr[i]..ptr[i + 1]`, each with its index in the other set, a row (left) weight and a
+/// column (right) weight.
+#[derive(Debug, Clone, Copy)]
+pub struct WeightedMap<'a> {
+    /// Unknown i's entries are `ptr[i]..ptr[i + 1]`.
+    pub ptr: &'a [u32],
+    /// Each entry's index.
+    pub index: &'a [u32],
+    /// Each entry's row weight.
+    pub left: &'a [f64],
+    /// Each entry's column weight.
+    pub right: &'a [f64],
+}
+
+/// An unknown's entries as a row (indices, weights) and as a column.
+type MappedEntry<'a> = ((&'a [u32], &'a [f64]), (&'a [u32], &'a [f64]));
+
+impl<'a> WeightedMap<'a> {
+    /// Unknown i's entries as a row and as a column.
+    pub fn entry(&self, i: usize) -> MappedEntry<'a> {
+        let range = self.ptr[i] as usize..self.ptr[i + 1] as usize;
+        let index = &self.index[range.clone()];
+        (
+            (index, &self.left[range.clone()]),
+            (index, &self.right[range]),
+        )
+    }
 }
 
 /// Column-major dense matrix used for assembly.
@@ -473,6 +522,54 @@ impl Sink for Slots<'_> {
                 // SAFETY: every slot is the position of an entry of the pattern, below
                 // values.len() (build_pattern).
                 unsafe { *values.get_unchecked_mut(k) += l * r * value };
+            }
+        }
+    }
+
+    fn add_mapped_diagonal(&mut self, map: &WeightedMap<'_>, diagonal: &[f64], divisor: f64) {
+        // One loop over the block: it is most of the reduced step's assembly (the centres of a
+        // tree spread over many unknowns), and each entry through `add_outer` pays two calls.
+        // The entries of consecutive unknowns are consecutive: a cursor walks them.
+        let (mut index, mut left, mut right) = (map.index, map.left, map.right);
+        for (&d, w) in diagonal.iter().zip(map.ptr.windows(2)) {
+            let len = (w[1] - w[0]) as usize;
+            let (rows, rest) = index.split_at(len);
+            index = rest;
+            let (l, rest) = left.split_at(len);
+            left = rest;
+            let (r, rest) = right.split_at(len);
+            right = rest;
+            if len == 0 {
+                continue;
+            }
+            let value = d / divisor;
+            if len == 1 {
+                self.add(rows[0] as usize, rows[0] as usize, l[0] * r[0] * value);
+                continue;
+            }
+            let start = self.next;
+            self.next = start + len * len;
+            let Some(slots) = self.slots.get(start..self.next) else {
+                continue;
+            };
+            #[cfg(debug_assertions)]
+            for k in 0..slots.len() {
+                let (i, j) = (rows[k / len] as usize, rows[k % len] as usize);
+                debug_assert_eq!(
+                    (self.entries.0[start + k], self.entries.1[start + k]),
+                    (i, j)
+                );
+            }
+            let values = &mut *self.values;
+            for (a, &la) in l.iter().enumerate() {
+                for b in 0..len {
+                    // SAFETY: a, b < len, slots.len() = len², r.len() = len; every slot is the
+                    // position of an entry of the pattern, below values.len() (build_pattern).
+                    unsafe {
+                        let k = *slots.get_unchecked(a * len + b);
+                        *values.get_unchecked_mut(k) += la * r.get_unchecked(b) * value;
+                    }
+                }
             }
         }
     }

@@ -35,7 +35,7 @@
 //! The kept coordinates enter the iteration as their steps q_{n+1} − q_n, and every step is
 //! computed as such ([`Reduction::expand`]), not as a difference of positions.
 
-use crate::math::linalg::Sink;
+use crate::math::linalg::{Sink, WeightedMap};
 use crate::model::System;
 
 pub mod tree;
@@ -632,6 +632,17 @@ impl Sink for ReducedSink<'_> {
             )
         };
         self.inner.add_outer(row_entries, col_entries, value);
+    }
+
+    fn add_diagonal(&mut self, diagonal: &[f64], divisor: f64) {
+        let (red, f) = (self.reduction, self.frame);
+        let map = WeightedMap {
+            ptr: &red.ptr,
+            index: &red.index,
+            left: &f.left,
+            right: &f.right,
+        };
+        self.inner.add_mapped_diagonal(&map, diagonal, divisor);
     }
 }
 
