@@ -529,19 +529,34 @@ impl Sink for Slots<'_> {
     fn add_mapped_diagonal(&mut self, map: &WeightedMap<'_>, diagonal: &[f64], divisor: f64) {
         // One loop over the block: it is most of the reduced step's assembly (the centres of a
         // tree spread over many unknowns), and each entry through `add_outer` pays two calls.
-        // The entries of consecutive unknowns are consecutive: a cursor walks them.
-        let (mut index, mut left, mut right) = (map.index, map.left, map.right);
-        for (&d, w) in diagonal.iter().zip(map.ptr.windows(2)) {
-            let len = (w[1] - w[0]) as usize;
-            let (rows, rest) = index.split_at(len);
-            index = rest;
-            let (l, rest) = left.split_at(len);
-            left = rest;
-            let (r, rest) = right.split_at(len);
-            right = rest;
+        let n = diagonal.len();
+        let ptr = &map.ptr[..=n];
+        let end = ptr[n] as usize;
+        assert!(
+            ptr.windows(2).all(|w| w[0] <= w[1])
+                && end <= map.index.len().min(map.left.len()).min(map.right.len()),
+            "a map's entries ascend within its arrays"
+        );
+        for (i, &d) in diagonal.iter().enumerate() {
+            // SAFETY: i < n, and ptr[i] <= ptr[i + 1] <= end, within the three arrays (checked
+            // above).
+            let (s, e) = unsafe {
+                (
+                    *ptr.get_unchecked(i) as usize,
+                    *ptr.get_unchecked(i + 1) as usize,
+                )
+            };
+            let len = e - s;
             if len == 0 {
                 continue;
             }
+            let (rows, l, r) = unsafe {
+                (
+                    map.index.get_unchecked(s..e),
+                    map.left.get_unchecked(s..e),
+                    map.right.get_unchecked(s..e),
+                )
+            };
             let value = d / divisor;
             if len == 1 {
                 self.add(rows[0] as usize, rows[0] as usize, l[0] * r[0] * value);

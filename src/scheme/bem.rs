@@ -143,13 +143,17 @@ impl StepSolution {
         (residual, r): (f64, &[f64]),
     ) -> Self {
         let q = x[..n].to_vec();
-        let step = |i: usize| match steps {
-            Some(d) => d[i],
-            None => q[i] - start.q[i],
+        let velocity = |(d, v): (f64, &f64)| 2.0 * d / start.dt - v;
+        let v = match steps {
+            Some(d) => d[..n].iter().copied().zip(start.v).map(velocity).collect(),
+            None => q
+                .iter()
+                .zip(start.q)
+                .map(|(a, b)| a - b)
+                .zip(start.v)
+                .map(velocity)
+                .collect(),
         };
-        let v = (0..n)
-            .map(|i| 2.0 * step(i) / start.dt - start.v[i])
-            .collect();
         Self {
             q,
             v,
