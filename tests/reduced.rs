@@ -6,7 +6,7 @@
 mod common;
 
 use common::*;
-use servodyn::math::linalg::{DenseMatrix, SolverKind};
+use servodyn::math::linalg::{DenseMatrix, SolverKind, newton_matrix};
 use servodyn::model::servo::Servo;
 use servodyn::model::{Dissipative, Input, Potential};
 use servodyn::scenario::Scenario;
@@ -50,6 +50,63 @@ fn the_reduced_newton_matrix_is_the_derivative_of_the_reduced_residual() {
                     a.get(i, j)
                 );
             }
+        }
+    }
+}
+
+/// The reduced Newton matrix through the sparse pattern's stream of slots (the mass block in one
+/// loop, `Sink::add_mapped_diagonal`, and every other entry spread one by one) is the matrix
+/// assembled entry by entry into a dense one: the sparse factorisation's solution, taken at a
+/// second point after the pattern was built at a first, solves the dense system to round-off.
+/// On the kitchen-sink model and on chains cut into blocks (centres spread over up to
+/// `FAN_LIMIT` unknowns). A wrong slot would only slow Newton's method, not change its
+/// solution, so no trajectory test would see it.
+#[test]
+fn the_reduced_newton_matrix_through_the_sparse_pattern_is_the_dense_one() {
+    let chains =
+        [FAN_LIMIT + 4, 3 * FAN_LIMIT].map(|k| servodyn::bench::chain_scenario(k, 10, 1e-3));
+    let models = [KITCHEN_SINK.to_string()].into_iter().chain(chains);
+    let mut rng = Rng::new(11);
+    for (model, text) in models.enumerate() {
+        let s = from_text(&text);
+        let sys = &s.mechanism.system;
+        let (n, m) = (sys.dim(), sys.constraint_count());
+        let stepper = BemStepper::new(sys, s.newton);
+        let size = stepper
+            .reduction()
+            .expect("planar bodies are reduced")
+            .unknowns();
+        let mut sparse = newton_matrix(size, SolverKind::Sparse);
+        for sample in 0..6 {
+            let (q0, v0, x) = random_step_point(&mut rng, (n, m), 0.05);
+            let start = step_start(0.01, &q0, &v0);
+            let red = stepper.reduction().unwrap();
+            let mut frame = None;
+            let u = red.start(&q0, [&x[..n], &x[n..], &[]], &mut frame);
+            let mut fill = |sink: &mut dyn servodyn::math::linalg::Sink| {
+                stepper.iteration_matrix(&start, &u, &mut frame.clone(), sink)
+            };
+            assert!(
+                sparse.factor(&mut fill),
+                "model {model}, sample {sample}: factorises"
+            );
+            let mut dense = DenseMatrix::zeros(size, size);
+            fill(&mut dense);
+            let b = rng.vector(size, -1.0, 1.0);
+            let y = sparse.solve(&b).expect("solves");
+            let ay = dense.mul_vec(&y);
+            let size_of = |v: &[f64]| v.iter().fold(0.0_f64, |s, x| s.max(x.abs()));
+            let norm = dense.data.iter().fold(0.0_f64, |s, v| s.max(v.abs()));
+            let error = ay
+                .iter()
+                .zip(&b)
+                .map(|(p, q)| (p - q).abs())
+                .fold(0.0, f64::max);
+            let bound = 1e-12 * size as f64 * (norm * size_of(&y) + size_of(&b));
+            assert!(
+                error <= bound,
+                "model {model}, sample {sample}: |A y − b| = {error:.3e} > {bound:.3e}"
+            );
         }
     }
 }
