@@ -6,7 +6,7 @@
 mod common;
 
 use common::*;
-use servodyn::math::linalg::{DenseMatrix, SolverKind, newton_matrix};
+use servodyn::math::linalg::{DenseMatrix, Sink, SolverKind, newton_matrix};
 use servodyn::model::servo::Servo;
 use servodyn::model::{Dissipative, Input, Potential};
 use servodyn::scenario::Scenario;
@@ -72,18 +72,15 @@ fn the_reduced_newton_matrix_through_the_sparse_pattern_is_the_dense_one() {
         let sys = &s.mechanism.system;
         let (n, m) = (sys.dim(), sys.constraint_count());
         let stepper = BemStepper::new(sys, s.newton);
-        let size = stepper
-            .reduction()
-            .expect("planar bodies are reduced")
-            .unknowns();
+        let red = stepper.reduction().expect("planar bodies are reduced");
+        let size = red.unknowns();
         let mut sparse = newton_matrix(size, SolverKind::Sparse);
         for sample in 0..6 {
             let (q0, v0, x) = random_step_point(&mut rng, (n, m), 0.05);
             let start = step_start(0.01, &q0, &v0);
-            let red = stepper.reduction().unwrap();
             let mut frame = None;
             let u = red.start(&q0, [&x[..n], &x[n..], &[]], &mut frame);
-            let mut fill = |sink: &mut dyn servodyn::math::linalg::Sink| {
+            let mut fill = |sink: &mut dyn Sink| {
                 stepper.iteration_matrix(&start, &u, &mut frame.clone(), sink)
             };
             assert!(

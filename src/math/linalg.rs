@@ -41,10 +41,10 @@ pub trait Sink {
     }
 
     /// [`Sink::add_outer`] of each diagonal entry diagonal_i / divisor through `map`, in order,
-    /// skipping those without entries: a diagonal block taken through a weighted map.
+    /// skipping those without entries: a diagonal block taken through a weighted map (the
+    /// reduced step's mass term, T_Lᵀ (2M/Δt²) T_R).
     fn add_mapped_diagonal(&mut self, map: &WeightedMap<'_>, diagonal: &[f64], divisor: f64) {
-        for (i, &d) in diagonal.iter().enumerate() {
-            let (rows, cols) = map.entry(i);
+        for (&d, (rows, cols)) in diagonal.iter().zip(map.entries()) {
             if !rows.0.is_empty() {
                 self.add_outer(rows, cols, d / divisor);
             }
@@ -71,14 +71,18 @@ pub struct WeightedMap<'a> {
 type MappedEntry<'a> = ((&'a [u32], &'a [f64]), (&'a [u32], &'a [f64]));
 
 impl<'a> WeightedMap<'a> {
-    /// Unknown i's entries as a row and as a column.
-    pub fn entry(&self, i: usize) -> MappedEntry<'a> {
-        let range = self.ptr[i] as usize..self.ptr[i + 1] as usize;
-        let index = &self.index[range.clone()];
-        (
-            (index, &self.left[range.clone()]),
-            (index, &self.right[range]),
-        )
+    /// Each unknown's entries as a row and as a column, in order: a cursor over the arrays,
+    /// the entries of consecutive unknowns being consecutive.
+    pub fn entries(&self) -> impl Iterator<Item = MappedEntry<'a>> + 'a {
+        let (mut index, mut left, mut right) = (self.index, self.left, self.right);
+        self.ptr.windows(2).map(move |w| {
+            let len = (w[1] - w[0]) as usize;
+            let (i, l, r);
+            (i, index) = index.split_at(len);
+            (l, left) = left.split_at(len);
+            (r, right) = right.split_at(len);
+            ((i, l), (i, r))
+        })
     }
 }
 
@@ -492,6 +496,29 @@ impl Sink for Slots<'_> {
         (cols, col_weights): (&[u32], &[f64]),
         value: f64,
     ) {
+        self.add_block((rows, row_weights), (cols, col_weights), value);
+    }
+
+    fn add_mapped_diagonal(&mut self, map: &WeightedMap<'_>, diagonal: &[f64], divisor: f64) {
+        // The trait's loop, with each block added inline: the mass block is most of the
+        // reduced step's assembly, and a call per entry costs 8 % of a step at N = 10.
+        for (&d, (rows, cols)) in diagonal.iter().zip(map.entries()) {
+            if !rows.0.is_empty() {
+                self.add_block(rows, cols, d / divisor);
+            }
+        }
+    }
+}
+
+impl Slots<'_> {
+    /// [`Sink::add_outer`]: the block's entries at the next slots of the stream, row by row.
+    #[inline(always)]
+    fn add_block(
+        &mut self,
+        (rows, row_weights): (&[u32], &[f64]),
+        (cols, col_weights): (&[u32], &[f64]),
+        value: f64,
+    ) {
         if let ([i], [j], [l], [r]) = (rows, cols, row_weights, col_weights) {
             // One entry (a kept unknown or a director on both sides), as `add` takes it.
             return self.add(*i as usize, *j as usize, l * r * value);
@@ -513,77 +540,19 @@ impl Sink for Slots<'_> {
                 (i, j)
             );
         }
-        if cols.is_empty() {
+        let width = cols.len();
+        if width == 0 {
             return;
         }
+        let col_weights = &col_weights[..width];
         let values = &mut *self.values;
-        for (row, &l) in slots.chunks_exact(cols.len()).zip(row_weights) {
-            for (&k, &r) in row.iter().zip(col_weights) {
-                // SAFETY: every slot is the position of an entry of the pattern, below
-                // values.len() (build_pattern).
-                unsafe { *values.get_unchecked_mut(k) += l * r * value };
-            }
-        }
-    }
-
-    fn add_mapped_diagonal(&mut self, map: &WeightedMap<'_>, diagonal: &[f64], divisor: f64) {
-        // One loop over the block: it is most of the reduced step's assembly (the centres of a
-        // tree spread over many unknowns), and each entry through `add_outer` pays two calls.
-        let n = diagonal.len();
-        let ptr = &map.ptr[..=n];
-        let end = ptr[n] as usize;
-        assert!(
-            ptr.windows(2).all(|w| w[0] <= w[1])
-                && end <= map.index.len().min(map.left.len()).min(map.right.len()),
-            "a map's entries ascend within its arrays"
-        );
-        for (i, &d) in diagonal.iter().enumerate() {
-            // SAFETY: i < n, and ptr[i] <= ptr[i + 1] <= end, within the three arrays (checked
-            // above).
-            let (s, e) = unsafe {
-                (
-                    *ptr.get_unchecked(i) as usize,
-                    *ptr.get_unchecked(i + 1) as usize,
-                )
-            };
-            let len = e - s;
-            if len == 0 {
-                continue;
-            }
-            let (rows, l, r) = unsafe {
-                (
-                    map.index.get_unchecked(s..e),
-                    map.left.get_unchecked(s..e),
-                    map.right.get_unchecked(s..e),
-                )
-            };
-            let value = d / divisor;
-            if len == 1 {
-                self.add(rows[0] as usize, rows[0] as usize, l[0] * r[0] * value);
-                continue;
-            }
-            let start = self.next;
-            self.next = start + len * len;
-            let Some(slots) = self.slots.get(start..self.next) else {
-                continue;
-            };
-            #[cfg(debug_assertions)]
-            for k in 0..slots.len() {
-                let (i, j) = (rows[k / len] as usize, rows[k % len] as usize);
-                debug_assert_eq!(
-                    (self.entries.0[start + k], self.entries.1[start + k]),
-                    (i, j)
-                );
-            }
-            let values = &mut *self.values;
-            for (a, &la) in l.iter().enumerate() {
-                for b in 0..len {
-                    // SAFETY: a, b < len, slots.len() = len², r.len() = len; every slot is the
-                    // position of an entry of the pattern, below values.len() (build_pattern).
-                    unsafe {
-                        let k = *slots.get_unchecked(a * len + b);
-                        *values.get_unchecked_mut(k) += la * r.get_unchecked(b) * value;
-                    }
+        for (row, &l) in slots.chunks_exact(width).zip(row_weights) {
+            for b in 0..width {
+                // SAFETY: b < width = row.len() = col_weights.len(); every slot is the
+                // position of an entry of the pattern, below values.len() (build_pattern).
+                unsafe {
+                    let k = *row.get_unchecked(b);
+                    *values.get_unchecked_mut(k) += l * col_weights.get_unchecked(b) * value;
                 }
             }
         }

@@ -193,8 +193,6 @@ pub struct BemStepper<'s> {
     residual_scale: Vec<f64>,
     /// The mean of `residual_scale`, which weights the multipliers in the acceleration.
     mean_residual_scale: f64,
-    /// 2M of each coordinate, the numerator of the Newton matrix's mass term 2M/Δt².
-    twice_mass: Vec<f64>,
     /// Dense storage for the torque-limited step, allocated on first use.
     pub(crate) matrix: DenseMatrix,
     newton: Option<Box<dyn NewtonMatrix + 's>>,
@@ -286,7 +284,6 @@ impl<'s> BemStepper<'s> {
             system,
             settings,
             mean_residual_scale,
-            twice_mass: system.mass.iter().map(|m| 2.0 * m).collect(),
             bank,
             segments,
             solver: Box::new(FaerDenseLu),
@@ -434,7 +431,8 @@ impl<'s> BemStepper<'s> {
         let (q1, rest) = x.split_at(n);
         let lambda = &rest[..m];
         let t_mid = start.t + 0.5 * dt;
-        a.add_diagonal(&self.twice_mass, dt * dt);
+        // M/(Δt²/2) is 2M/Δt² to the bit: halving is exact.
+        a.add_diagonal(&sys.mass, 0.5 * (dt * dt));
         for p in &sys.potentials {
             p.add_discrete_gradient_derivative(q0, q1, a);
         }
