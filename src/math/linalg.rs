@@ -310,9 +310,14 @@ pub trait NewtonMatrix {
     /// Assembles the matrix afresh with `fill` and factorises it; `false` if the
     /// factorisation fails (a singular matrix may also factorise and fail at the solve).
     fn factor(&mut self, fill: &mut dyn FnMut(&mut dyn Sink)) -> bool;
-    /// Solves with the last factorisation; `None` without one or if the solution is not
-    /// finite.
-    fn solve(&mut self, b: &[f64]) -> Option<Vec<f64>>;
+    /// Solves with the last factorisation into `out` (resized, overwritten); `false` without
+    /// one or if the solution is not finite.
+    fn solve_into(&mut self, b: &[f64], out: &mut Vec<f64>) -> bool;
+    /// [`NewtonMatrix::solve_into`] a new vector; `None` where it fails.
+    fn solve(&mut self, b: &[f64]) -> Option<Vec<f64>> {
+        let mut x = Vec::new();
+        self.solve_into(b, &mut x).then_some(x)
+    }
     /// Whether a factorisation is worth keeping from one step to the next as a chord matrix
     /// (when factorising costs much more than evaluating a residual).
     fn reuse_across_steps(&self) -> bool {
@@ -422,13 +427,14 @@ impl NewtonMatrix for DenseNewton {
         self.factored
     }
 
-    fn solve(&mut self, b: &[f64]) -> Option<Vec<f64>> {
+    fn solve_into(&mut self, b: &[f64], x: &mut Vec<f64>) -> bool {
         if !self.factored {
-            return None;
+            return false;
         }
-        let mut x = b.to_vec();
-        lu_solve_in_place(&self.matrix.data, self.matrix.rows, &self.pivots, &mut x);
-        x.iter().all(|v| v.is_finite()).then_some(x)
+        x.clear();
+        x.extend_from_slice(b);
+        lu_solve_in_place(&self.matrix.data, self.matrix.rows, &self.pivots, x);
+        x.iter().all(|v| v.is_finite())
     }
 }
 
@@ -719,13 +725,14 @@ impl NewtonMatrix for SparseNewton {
         self.factored
     }
 
-    fn solve(&mut self, b: &[f64]) -> Option<Vec<f64>> {
-        if !self.factored {
-            return None;
-        }
-        let mut out = b.to_vec();
-        self.factors.as_mut()?.solve_in_place(&mut out);
-        out.iter().all(|v| v.is_finite()).then_some(out)
+    fn solve_into(&mut self, b: &[f64], out: &mut Vec<f64>) -> bool {
+        let Some(factors) = self.factors.as_mut().filter(|_| self.factored) else {
+            return false;
+        };
+        out.clear();
+        out.extend_from_slice(b);
+        factors.solve_in_place(out);
+        out.iter().all(|v| v.is_finite())
     }
 
     fn reuse_across_steps(&self) -> bool {

@@ -244,13 +244,20 @@ impl StaticLu {
                 }
                 op = end;
             }
-            let (pivot, below) = (f[self.diagonal(j)], self.below(j));
-            let largest = f[below.clone()].iter().fold(0.0_f64, |m, x| m.max(x.abs()));
-            if pivot == 0.0 || !pivot.is_finite() || largest > GROWTH_LIMIT * pivot.abs() {
+            let pivot = f[self.diagonal(j)];
+            if pivot == 0.0 || !pivot.is_finite() {
                 return false;
             }
+            // The column scaled and its largest entry found in one pass.
             let inverse = 1.0 / pivot;
-            f[below].iter_mut().for_each(|x| *x *= inverse);
+            let mut largest = 0.0_f64;
+            for x in &mut f[self.below(j)] {
+                largest = largest.max(x.abs());
+                *x *= inverse;
+            }
+            if largest > GROWTH_LIMIT * pivot.abs() {
+                return false;
+            }
         }
         true
     }

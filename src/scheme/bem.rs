@@ -212,8 +212,11 @@ pub struct BemStepper<'s> {
     reduction: Option<Reduction>,
     /// The reduced iteration's frame, kept between steps.
     frame: Option<Frame>,
-    /// The Newton iteration's work vectors, kept between steps.
-    buffers: [Vec<f64>; 3],
+    /// The entries of the guesses of q_{n+1} and λ̄ that a step reads, if not all.
+    reads: Option<(Vec<usize>, Vec<usize>)>,
+    /// The Newton iteration's work vectors (residual, trial point, its residual, unknowns,
+    /// direction), kept between steps.
+    buffers: [Vec<f64>; 5],
 }
 
 /// The rows of one constraint, and where its functions are in the bank if they are packed
@@ -279,6 +282,11 @@ impl<'s> BemStepper<'s> {
             segments[k].eliminated = true;
         }
         let size = reduction.as_ref().map_or(n + m, |r| r.unknowns());
+        // Torque limits and redundant drives solve the full step from the full guesses.
+        let plain = system.servo_count() == system.actuators.len()
+            && system.actuators.iter().all(|a| !a.is_limited());
+        let reads = (reduction.as_ref().filter(|_| plain))
+            .map(|r| r.guess_reads(n, system.constraint_count()));
         let mean_residual_scale = residual_scale.iter().sum::<f64>() / n.max(1) as f64;
         Self {
             system,
@@ -296,8 +304,15 @@ impl<'s> BemStepper<'s> {
             servo_rows: system.servo_count(),
             reduction,
             frame: None,
+            reads,
             buffers: Default::default(),
         }
+    }
+
+    /// The entries of the guesses of q_{n+1} and λ̄ that [`BemStepper::step`] reads, if it
+    /// reads fewer than all ([`Reduction::guess_reads`]); the others may be anything.
+    pub fn guess_reads(&self) -> Option<(&[usize], &[usize])> {
+        self.reads.as_ref().map(|(q, l)| (&q[..], &l[..]))
     }
 
     /// Whether factorisations are kept across steps as chord matrices.
@@ -650,32 +665,32 @@ impl<'s> BemStepper<'s> {
         }
     }
 
-    /// The Newton direction A⁻¹ r at `x`: the kept factorisation, or a fresh one when
-    /// `refactor` (or when the kept one no longer solves). `state` is (factored,
-    /// factorisations, last_fresh), updated.
+    /// The Newton direction A⁻¹ r at `x` into `dx`: the kept factorisation, or a fresh one
+    /// when `refactor` (or when the kept one no longer solves); `false` if neither solves.
+    /// `state` is (factored, factorisations, last_fresh), updated.
     fn newton_direction(
         &mut self,
         start: &StepStart,
-        (x, r, frame): (&[f64], &[f64], &mut Option<Frame>),
+        (x, r, frame, dx): (&[f64], &[f64], &mut Option<Frame>, &mut Vec<f64>),
         refactor: bool,
         (factored, factorisations, last_fresh): (&mut bool, &mut usize, &mut bool),
-    ) -> Option<Vec<f64>> {
+    ) -> bool {
         let mut newton = self.newton.take().expect("the Newton matrix is put back");
         if refactor {
             *factored = newton.factor(&mut |sink| self.iteration_matrix(start, x, frame, sink));
             *factorisations += 1;
         }
-        let mut dx = if *factored { newton.solve(r) } else { None };
-        if dx.is_none() && !refactor {
+        let mut solved = *factored && newton.solve_into(r, dx);
+        if !solved && !refactor {
             // A kept factorisation that no longer solves: factorise afresh once.
             *factored = newton.factor(&mut |sink| self.iteration_matrix(start, x, frame, sink));
             *factorisations += 1;
             *last_fresh = true;
-            dx = if *factored { newton.solve(r) } else { None };
+            solved = *factored && newton.solve_into(r, dx);
         }
         self.newton = Some(newton);
         self.factored_dt = factored.then_some(start.dt);
-        dx
+        solved
     }
 
     /// The trial point x − s·dx into `trial` (its residual into `rt`), s halved from 1 while
@@ -744,9 +759,17 @@ impl<'s> BemStepper<'s> {
         // memory traffic).
         let guesses = [q_guess, lambda_guess, mu_guess];
         let mut frame = self.frame.take();
-        let (x, n) = match &self.reduction {
-            Some(red) => (red.start(start.q, guesses, &mut frame), red.coordinates()),
-            None => (guesses.concat(), self.system.dim()),
+        let mut x = std::mem::take(&mut self.buffers[3]);
+        let n = match &self.reduction {
+            Some(red) => {
+                red.start_into(start.q, guesses, &mut frame, &mut x);
+                red.coordinates()
+            }
+            None => {
+                x.clear();
+                guesses.iter().for_each(|g| x.extend_from_slice(g));
+                self.system.dim()
+            }
         };
         let result = self.newton_iteration(start, x, n, &mut frame);
         self.frame = frame;
@@ -772,9 +795,10 @@ impl<'s> BemStepper<'s> {
                 "the number of actuators differs from the number of servo equations",
             ));
         }
-        // The residual, the line search's trial point and its residual: kept from step to
-        // step (a fresh allocation for each costs about 4 % of a step on small chains).
-        let [mut r, mut trial, mut rt] = std::mem::take(&mut self.buffers);
+        // The residual, the line search's trial point and its residual, the unknowns and the
+        // Newton direction: kept from step to step (a fresh allocation for each costs about
+        // 4 % of a step on small chains).
+        let [mut r, mut trial, mut rt, _, mut dx] = std::mem::take(&mut self.buffers);
         for v in [&mut r, &mut trial, &mut rt] {
             v.clear();
             v.resize(x.len(), 0.0);
@@ -824,15 +848,15 @@ impl<'s> BemStepper<'s> {
                     || (norm > chord_contraction * previous
                         && (acceleration_tried || !self.anderson.ready()));
                 last_fresh = refactor;
-                let dx = self.newton_direction(
+                let solved = self.newton_direction(
                     start,
-                    (&x, &r, frame),
+                    (&x, &r, frame, &mut dx),
                     refactor,
                     (&mut factored, &mut factorisations, &mut last_fresh),
                 );
-                let Some(mut dx) = dx else {
+                if !solved {
                     break 'newton Err(fail(iteration, norm, "singular Newton matrix"));
-                };
+                }
                 // Chord steps of one matrix are combined (Anderson); a fresh matrix starts anew.
                 if last_fresh {
                     self.anderson.reset();
@@ -855,7 +879,7 @@ impl<'s> BemStepper<'s> {
             }
             Err(fail(self.settings.max_iterations, norm, "no convergence"))
         };
-        self.buffers = [r, trial, rt];
+        self.buffers = [r, trial, rt, x, dx];
         result
     }
 }

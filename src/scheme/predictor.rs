@@ -32,6 +32,9 @@ pub enum Guess {
     Positions,
 }
 
+/// The last states' positions, velocities and multipliers, oldest first.
+pub type Histories<'a> = (&'a [Vec<f64>], &'a [Vec<f64>], &'a [Vec<f64>]);
+
 /// Chooses between the two guesses of q_{n+1} from their errors in the step before.
 #[derive(Debug, Clone, Default)]
 pub struct Predictor {
@@ -42,6 +45,8 @@ pub struct Predictor {
     /// velocities.
     polynomial: Vec<f64>,
     midpoint: Vec<f64>,
+    /// The guess of λ̄ (its storage kept).
+    multipliers: Vec<f64>,
     /// Whether both guesses of the current step are to be compared with its solution.
     competing: bool,
     /// Whether the velocities' guess was the closer one in the last step.
@@ -56,21 +61,48 @@ pub fn extrapolate(history: &[Vec<f64>]) -> Vec<f64> {
     out
 }
 
-/// [`extrapolate`] into `out` (its storage reused).
-fn extrapolate_into(history: &[Vec<f64>], out: &mut Vec<f64>) {
+/// The weights of the polynomial through the last (up to four) entries of a history of
+/// `len` entries, oldest first, and those entries.
+fn weights(history: &[Vec<f64>]) -> (&'static [f64], &[Vec<f64>]) {
     let weights: &[f64] = match history.len() {
         1 => &[1.0],
         2 => &[-1.0, 2.0],
         3 => &[1.0, -3.0, 3.0],
         _ => &[-1.0, 4.0, -6.0, 4.0],
     };
-    let history = &history[history.len() - weights.len()..];
+    (weights, &history[history.len() - weights.len()..])
+}
+
+/// [`extrapolate`] into `out` (its storage reused).
+fn extrapolate_into(history: &[Vec<f64>], out: &mut Vec<f64>) {
+    let (weights, history) = weights(history);
     // Entry by entry in the order of the weights (the sum of w_k h_k[i]), one pass over each
     // state.
     out.clear();
     out.extend(history[0].iter().map(|h| weights[0] * h));
     for (w, h) in weights.iter().zip(history).skip(1) {
         out.iter_mut().zip(h).for_each(|(o, x)| *o += w * x);
+    }
+}
+
+/// [`extrapolate_into`] of the entries `only` (ascending) if given, each the same sum in the
+/// same order; the other entries of `out` are NaN, so that a reader of them fails at once.
+fn extrapolate_entries(history: &[Vec<f64>], only: Option<&[usize]>, out: &mut Vec<f64>) {
+    let Some(only) = only else {
+        return extrapolate_into(history, out);
+    };
+    let (weights, history) = weights(history);
+    let len = history[0].len();
+    if out.len() != len || only.last().is_some_and(|&i| i >= len) {
+        out.clear();
+        out.resize(len, f64::NAN);
+    }
+    for &i in only {
+        let mut sum = weights[0] * history[0][i];
+        for (w, h) in weights.iter().zip(history).skip(1) {
+            sum += w * h[i];
+        }
+        out[i] = sum;
     }
 }
 
@@ -87,15 +119,28 @@ impl Predictor {
     /// The guess of q_{n+1} from the last (up to four) positions `q` and velocities `v`
     /// (oldest first) and the step `dt`; at the start (one state) q_n + Δt v_n.
     pub fn guess(&mut self, q: &[Vec<f64>], v: &[Vec<f64>], dt: f64) -> &[f64] {
+        self.guess_entries(q, v, dt, None)
+    }
+
+    /// [`Predictor::guess`] of the entries `only` (ascending) where given and the positions'
+    /// polynomial alone is used, the others NaN.
+    pub fn guess_entries(
+        &mut self,
+        q: &[Vec<f64>],
+        v: &[Vec<f64>],
+        dt: f64,
+        only: Option<&[usize]>,
+    ) -> &[f64] {
         let (qn, vn) = (&q[q.len() - 1], &v[v.len() - 1]);
         self.competing = self.adaptive && q.len() > 1;
+        let only = only.filter(|_| !self.adaptive);
         if q.len() == 1 {
-            self.polynomial.clear();
-            self.polynomial
-                .extend(qn.iter().zip(vn).map(|(x, u)| x + dt * u));
+            // Through the one-entry history: a copy.
+            let ahead: Vec<f64> = qn.iter().zip(vn).map(|(x, u)| x + dt * u).collect();
+            extrapolate_entries(std::slice::from_ref(&ahead), only, &mut self.polynomial);
             return &self.polynomial;
         }
-        extrapolate_into(&q[q.len().saturating_sub(4)..], &mut self.polynomial);
+        extrapolate_entries(&q[q.len().saturating_sub(4)..], only, &mut self.polynomial);
         if !self.competing {
             return &self.polynomial;
         }
@@ -109,6 +154,25 @@ impl Predictor {
         } else {
             &self.polynomial
         }
+    }
+
+    /// The guesses of q_{n+1} ([`Predictor::guess_entries`]) and of λ̄, the polynomial through
+    /// `lambda` (the multipliers of the last steps, oldest first), of the entries `reads` (of
+    /// q, of λ̄) where given.
+    pub fn guesses(
+        &mut self,
+        (q, v, lambda): Histories<'_>,
+        dt: f64,
+        reads: Option<(&[usize], &[usize])>,
+    ) -> (&[f64], &[f64]) {
+        extrapolate_entries(lambda, reads.map(|r| r.1), &mut self.multipliers);
+        self.guess_entries(q, v, dt, reads.map(|r| r.0));
+        let q_guess = if self.competing && self.velocities {
+            &self.midpoint
+        } else {
+            &self.polynomial
+        };
+        (q_guess, &self.multipliers)
     }
 
     /// Takes note of the converged q_{n+1}: the next step uses the guess that was closer.

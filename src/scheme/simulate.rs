@@ -8,7 +8,7 @@
 
 use crate::model::System;
 use crate::scheme::bem::{BemStepper, NewtonSettings, StepError, StepStart};
-use crate::scheme::predictor::{Predictor, extrapolate};
+use crate::scheme::predictor::Predictor;
 
 /// Time grid of a run.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -342,24 +342,25 @@ fn advance(
         v: v0,
     };
     // The better of two extrapolations of q_{n+1} ([`Predictor`]), λ̄ quadratically from the
-    // last three steps and μ held: a better guess saves Newton iterations.
-    let guess = predictor.guess(
+    // last three steps and μ held: a better guess saves Newton iterations. λ̄ of the first
+    // step is unknown (traj.lambda[0] repeats the first step's). Only the entries the step
+    // reads are extrapolated.
+    let lambda = &traj.lambda[if n >= 3 { k - 2 } else { k }..=k];
+    let history = (
         &traj.q[k.saturating_sub(3)..=k],
         &traj.v[k.saturating_sub(3)..=k],
-        grid.dt,
     );
-    let mu_guess = traj
-        .torques
-        .last()
-        .cloned()
-        .unwrap_or_else(|| vec![0.0; system.actuators.len()]);
-    // λ̄ of the first step is unknown (traj.lambda[0] repeats the first step's).
-    let lambda_guess = if n >= 3 {
-        extrapolate(&traj.lambda[k - 2..=k])
-    } else {
-        traj.lambda[k].clone()
+    let reads = stepper.guess_reads();
+    let (guess, lambda_guess) = predictor.guesses((history.0, history.1, lambda), grid.dt, reads);
+    let held;
+    let mu_guess = match traj.torques.last() {
+        Some(mu) => mu,
+        None => {
+            held = vec![0.0; system.actuators.len()];
+            &held
+        }
     };
-    let solution = stepper.step(&start, guess, &lambda_guess, &mu_guess)?;
+    let solution = stepper.step(&start, guess, lambda_guess, mu_guess)?;
     predictor.converged(&solution.q);
     let record = energy_step(
         system,

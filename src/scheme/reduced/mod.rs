@@ -352,6 +352,19 @@ impl Reduction {
     /// tan(φ/2) = sin φ/(1 + cos φ), the kept coordinates as steps from q_n, and each tree
     /// centre's Φ(q_n) into the frame.
     pub fn start(&self, q0: &[f64], guesses: [&[f64]; 3], frame: &mut Option<Frame>) -> Vec<f64> {
+        let mut u = Vec::new();
+        self.start_into(q0, guesses, frame, &mut u);
+        u
+    }
+
+    /// [`Reduction::start`] into `u` (its storage reused).
+    pub fn start_into(
+        &self,
+        q0: &[f64],
+        guesses: [&[f64]; 3],
+        frame: &mut Option<Frame>,
+        u: &mut Vec<f64>,
+    ) {
         let full = self.ptr.len() - 1;
         let frame = frame.get_or_insert_with(|| Frame {
             x: vec![0.0; full],
@@ -370,7 +383,8 @@ impl Reduction {
         }
         let x = &frame.x;
         let n = q0.len();
-        let mut u = vec![0.0; self.unknowns];
+        u.clear();
+        u.resize(self.unknowns, 0.0);
         for &(f, r, len) in &self.runs {
             if f < n {
                 for k in 0..len {
@@ -392,7 +406,29 @@ impl Reduction {
                 .sum();
             *offset = d.coefficient * q0[d.coordinate] + d.constant + sum;
         }
-        u
+    }
+
+    /// The entries of the guesses of q_{n+1} and λ̄ that [`Reduction::start`] and the closing
+    /// read, ascending (`n` coordinates, `m` constraint rows): the kept coordinates and
+    /// multipliers, each rotor's d1 (its turn) and the left-out angles (their branch). The
+    /// others follow from the reduced unknowns or are recovered after convergence.
+    pub fn guess_reads(&self, n: usize, m: usize) -> (Vec<usize>, Vec<usize>) {
+        let mut q: Vec<usize> = (self.slots.iter())
+            .flat_map(|s| [s.directors, s.directors + 1])
+            .collect();
+        q.extend(self.passive.iter().map(|p| p.theta));
+        let mut lambda = Vec::new();
+        for &(f, _, len) in &self.runs {
+            for i in f..f + len {
+                match i {
+                    i if i < n => q.push(i),
+                    i if i < n + m => lambda.push(i - n),
+                    _ => {}
+                }
+            }
+        }
+        q.sort_unstable();
+        (q, lambda)
     }
 
     /// 1/(2 M) of each reduced coordinate's row: a kept coordinate's own, an angle's
