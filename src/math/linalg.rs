@@ -32,21 +32,21 @@ pub trait Sink {
         }
     }
 
-    /// A[i, i] += diagonal_i / divisor for every i: a diagonal block (the mass term 2M/Δt²),
+    /// A[i, i] += scale · diagonal_i for every i: a diagonal block (the mass term 2M/Δt²),
     /// in one call so that a sink can take it in one loop.
-    fn add_diagonal(&mut self, diagonal: &[f64], divisor: f64) {
+    fn add_diagonal(&mut self, diagonal: &[f64], scale: f64) {
         for (i, &d) in diagonal.iter().enumerate() {
-            self.add(i, i, d / divisor);
+            self.add(i, i, scale * d);
         }
     }
 
-    /// [`Sink::add_outer`] of each diagonal entry diagonal_i / divisor through `map`, in order,
+    /// [`Sink::add_outer`] of each diagonal entry scale · diagonal_i through `map`, in order,
     /// skipping those without entries: a diagonal block taken through a weighted map (the
     /// reduced step's mass term, T_Lᵀ (2M/Δt²) T_R).
-    fn add_mapped_diagonal(&mut self, map: &WeightedMap<'_>, diagonal: &[f64], divisor: f64) {
+    fn add_mapped_diagonal(&mut self, map: &WeightedMap<'_>, diagonal: &[f64], scale: f64) {
         for (&d, (rows, cols)) in diagonal.iter().zip(map.entries()) {
             if !rows.0.is_empty() {
-                self.add_outer(rows, cols, d / divisor);
+                self.add_outer(rows, cols, scale * d);
             }
         }
     }
@@ -505,12 +505,12 @@ impl Sink for Slots<'_> {
         self.add_block((rows, row_weights), (cols, col_weights), value);
     }
 
-    fn add_mapped_diagonal(&mut self, map: &WeightedMap<'_>, diagonal: &[f64], divisor: f64) {
+    fn add_mapped_diagonal(&mut self, map: &WeightedMap<'_>, diagonal: &[f64], scale: f64) {
         // The trait's loop, with each block added inline: the mass block is most of the
         // reduced step's assembly, and a call per entry costs 8 % of a step at N = 10.
         for (&d, (rows, cols)) in diagonal.iter().zip(map.entries()) {
             if !rows.0.is_empty() {
-                self.add_block(rows, cols, d / divisor);
+                self.add_block(rows, cols, scale * d);
             }
         }
     }
@@ -553,12 +553,13 @@ impl Slots<'_> {
         let col_weights = &col_weights[..width];
         let values = &mut *self.values;
         for (row, &l) in slots.chunks_exact(width).zip(row_weights) {
+            let lv = l * value;
             for b in 0..width {
                 // SAFETY: b < width = row.len() = col_weights.len(); every slot is the
                 // position of an entry of the pattern, below values.len() (build_pattern).
                 unsafe {
                     let k = *row.get_unchecked(b);
-                    *values.get_unchecked_mut(k) += l * col_weights.get_unchecked(b) * value;
+                    *values.get_unchecked_mut(k) += lv * col_weights.get_unchecked(b);
                 }
             }
         }

@@ -144,8 +144,12 @@ impl StepSolution {
     ) -> Self {
         let q = x[..n].to_vec();
         let velocity = |(d, v): (f64, &f64)| 2.0 * d / start.dt - v;
+        // The reduced step's velocities with 2/Δt as one factor (no division per coordinate).
+        let rate = 2.0 / start.dt;
         let v = match steps {
-            Some(d) => d[..n].iter().copied().zip(start.v).map(velocity).collect(),
+            Some(d) => (d[..n].iter().zip(start.v))
+                .map(|(d, v)| rate * d - v)
+                .collect(),
             None => q
                 .iter()
                 .zip(start.q)
@@ -360,8 +364,10 @@ impl<'s> BemStepper<'s> {
         let (rc, rs) = rest.split_at_mut(m);
         match dq {
             Some(dq) => {
+                // The reduced step's inertia with 2/Δt² as one factor (no division per row).
+                let inertia = 2.0 / (dt * dt);
                 for i in 0..n {
-                    rq[i] = 2.0 * sys.mass[i] * (dq[i] - dt * v0[i]) / (dt * dt);
+                    rq[i] = inertia * sys.mass[i] * (dq[i] - dt * v0[i]);
                 }
             }
             None => {
@@ -446,8 +452,7 @@ impl<'s> BemStepper<'s> {
         let (q1, rest) = x.split_at(n);
         let lambda = &rest[..m];
         let t_mid = start.t + 0.5 * dt;
-        // M/(Δt²/2) is 2M/Δt² to the bit: halving is exact.
-        a.add_diagonal(&sys.mass, 0.5 * (dt * dt));
+        a.add_diagonal(&sys.mass, 2.0 / (dt * dt));
         for p in &sys.potentials {
             p.add_discrete_gradient_derivative(q0, q1, a);
         }
@@ -563,9 +568,9 @@ impl<'s> BemStepper<'s> {
         };
         // The curvature needs the residual at x (the iteration has it, being at x).
         let f = self.frame_at(start, x, red, frame);
-        red.matrix_weights(x, f);
+        red.matrix_weights(f);
         self.assemble_parts(start, &f.x, &mut red.sink(f, sink), true);
-        red.add_curvature(x, f, sink);
+        red.add_curvature(f, sink);
     }
 
     /// The converged step from the iteration's unknowns `x` and residual `r`.

@@ -134,6 +134,8 @@ pub struct Frame {
     right: Vec<f64>,
     /// The coordinates' rows with the tree centres' carried onto those they follow from.
     carried: Vec<f64>,
+    /// Per rotor 2/(1 + τ²) = ∂φ/∂τ at the expanded point (the turn's sine is τ times it).
+    turn_rates: Vec<f64>,
     /// The reduced point `x` and `r` belong to (empty before the first evaluation).
     at: Vec<f64>,
 }
@@ -374,6 +376,7 @@ impl Reduction {
             left: self.unit.clone(),
             right: self.unit.clone(),
             carried: vec![0.0; q0.len()],
+            turn_rates: vec![0.0; self.slots.len()],
             at: Vec::new(),
         });
         let mut offset = 0;
@@ -397,7 +400,7 @@ impl Reduction {
         for slot in &self.slots {
             let (d0, d) = (&q0[slot.directors..], &x[slot.directors..]);
             let (c, s) = (d0[0] * d[0] + d0[1] * d[1], d0[0] * d[1] - d0[1] * d[0]);
-            u[slot.angle] = s / (c.hypot(s) + c);
+            u[slot.angle] = s / ((c * c + s * s).sqrt() + c);
         }
         for (d, offset) in self.dependents.iter().zip(frame.offsets.iter_mut()) {
             let sum: f64 = self.terms[d.terms.clone()]
@@ -460,9 +463,10 @@ impl Reduction {
                 frame.x[f..f + len].copy_from_slice(&u[r..r + len]);
             }
         }
-        for s in &self.slots {
+        for (s, rate) in self.slots.iter().zip(&mut frame.turn_rates) {
             let tau = u[s.angle];
-            let sine = 2.0 * tau / (1.0 + tau * tau);
+            *rate = 2.0 / (1.0 + tau * tau);
+            let sine = tau * *rate;
             // cos φ − 1 = −τ sin φ, without the cancellation of 1 − 2τ²/(1 + τ²) − 1.
             let versine = -tau * sine;
             for d in [s.directors, s.directors + 2] {
@@ -491,12 +495,10 @@ impl Reduction {
     }
 
     /// The frame's right weights 2/(1 + τ²) J d_{n+1}, and the tree centres' left and right
-    /// weights, at the reduced point `u` the frame was expanded to (the Newton matrix needs
-    /// them, the residual not).
-    pub fn matrix_weights(&self, u: &[f64], frame: &mut Frame) {
-        for s in &self.slots {
-            let tau = u[s.angle];
-            let w = 2.0 / (1.0 + tau * tau);
+    /// weights, at the reduced point the frame was expanded to (the Newton matrix needs them,
+    /// the residual not).
+    pub fn matrix_weights(&self, frame: &mut Frame) {
+        for (s, &w) in self.slots.iter().zip(&frame.turn_rates) {
             for d in [s.directors, s.directors + 2] {
                 let (e, f) = (self.ptr[d] as usize, self.ptr[d + 1] as usize);
                 (frame.right[e], frame.right[f]) = (-w * frame.x[d + 1], w * frame.x[d]);
@@ -594,14 +596,13 @@ impl Reduction {
 
     /// Adds the turn of the projection, ∂(J d_{n+1/2})/∂τ · r_d = −Σ_i d_{i,n+1}·r_{d_i}/(1 + τ²)
     /// over the body's directors (their rows carrying the tree centres' that follow them, as
-    /// [`Reduction::project`] left them), to each angle's diagonal, at the reduced point `u`
-    /// of the frame's residual.
-    pub fn add_curvature(&self, u: &[f64], frame: &Frame, sink: &mut dyn Sink) {
-        for s in &self.slots {
-            let tau = u[s.angle];
+    /// [`Reduction::project`] left them), to each angle's diagonal, at the reduced point of
+    /// the frame's residual.
+    pub fn add_curvature(&self, frame: &Frame, sink: &mut dyn Sink) {
+        for (s, &rate) in self.slots.iter().zip(&frame.turn_rates) {
             let d = s.directors;
             let turn: f64 = (d..d + 4).map(|i| frame.x[i] * frame.carried[i]).sum();
-            sink.add(s.angle, s.angle, -turn / (1.0 + tau * tau));
+            sink.add(s.angle, s.angle, -0.5 * rate * turn);
         }
     }
 
@@ -670,7 +671,7 @@ impl Sink for ReducedSink<'_> {
         self.inner.add_outer(row_entries, col_entries, value);
     }
 
-    fn add_diagonal(&mut self, diagonal: &[f64], divisor: f64) {
+    fn add_diagonal(&mut self, diagonal: &[f64], scale: f64) {
         let (red, f) = (self.reduction, self.frame);
         let map = WeightedMap {
             ptr: &red.ptr,
@@ -678,7 +679,7 @@ impl Sink for ReducedSink<'_> {
             left: &f.left,
             right: &f.right,
         };
-        self.inner.add_mapped_diagonal(&map, diagonal, divisor);
+        self.inner.add_mapped_diagonal(&map, diagonal, scale);
     }
 }
 
