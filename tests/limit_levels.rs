@@ -103,10 +103,15 @@ fn every_level_of_limits_runs_through_within_its_limits() {
 
 #[test]
 fn limits_that_do_not_bite_leave_the_run_unchanged_bit_for_bit() {
+    // Every multiplier is compared: recovered on both (the limited step always has them).
+    let recovered = |mut s: Scenario| {
+        s.newton.multipliers = true;
+        run(&s)
+    };
     for d in [0.0, 3000.0] {
-        let free = run(&three_bar(d, None));
+        let free = recovered(three_bar(d, None));
         let peak = peaks(&free);
-        let wide = run(&three_bar(d, Some([2.0 * peak[0], 2.0 * peak[1]])));
+        let wide = recovered(three_bar(d, Some([2.0 * peak[0], 2.0 * peak[1]])));
         assert_eq!(free.q, wide.q, "d = {d}");
         assert_eq!(free.torques, wide.torques, "d = {d}");
         assert_eq!(free.lambda, wide.lambda, "d = {d}");

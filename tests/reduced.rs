@@ -121,7 +121,9 @@ fn the_reduced_step_solves_the_full_step() {
         if !name.ends_with(".toml") {
             continue;
         }
-        let s = shipped(&name, &[]);
+        let mut s = shipped(&name, &[]);
+        // The run's multipliers are compared: recovered (the scenarios leave them out).
+        s.newton.multipliers = true;
         let sys = &s.mechanism.system;
         let reduced = BemStepper::new(sys, s.newton);
         if reduced.reduction().is_none() {
@@ -200,12 +202,52 @@ fn the_newton_table_turns_the_reduction_off() {
     );
 }
 
+/// Leaving the eliminated constraints' multipliers out (as the scenarios do) changes nothing
+/// else: the states, torques and energies are those of the run that recovers them, to the
+/// bit; the left-out multipliers are NaN and the others equal.
+#[test]
+fn leaving_the_eliminated_multipliers_out_changes_nothing_else() {
+    for name in ["three_bar.toml", "acrobot.toml"] {
+        let mut s = shipped(name, &[]);
+        assert!(
+            !s.newton.multipliers,
+            "{name}: the scenarios leave them out"
+        );
+        let without = run(&s);
+        s.newton.multipliers = true;
+        let with = run(&s);
+        assert_eq!(without.q, with.q, "{name}");
+        assert_eq!(without.v, with.v, "{name}");
+        assert_eq!(without.torques, with.torques, "{name}");
+        assert_eq!(without.energy, with.energy, "{name}");
+        let (mut left_out, mut kept) = (0, 0);
+        for (a, b) in without.lambda[1..]
+            .iter()
+            .flatten()
+            .zip(with.lambda[1..].iter().flatten())
+        {
+            assert!(b.is_finite(), "{name}: recovered λ {b}");
+            if a.is_nan() {
+                left_out += 1;
+            } else {
+                assert_eq!(a, b, "{name}");
+                kept += 1;
+            }
+        }
+        assert!(
+            left_out > 0 && kept > 0,
+            "{name}: {left_out} left out, {kept} kept"
+        );
+    }
+}
+
 /// The bench chain of `links` over `steps`, its reduced unknowns, and three runs: on the
 /// default (reduced) path, on the full path (dense LU, full unknowns), and on the full path from
 /// a start changed by one ulp (the yardstick of the round-off the chain amplifies, as in
 /// tests/solvers.rs).
 fn chain_runs(links: usize, steps: usize) -> (Scenario, usize, [Trajectory; 3]) {
-    let s = from_text(&servodyn::bench::chain_scenario(links, steps, 1e-3));
+    let mut s = from_text(&servodyn::bench::chain_scenario(links, steps, 1e-3));
+    s.newton.multipliers = true;
     let m = &s.mechanism;
     let unknowns = BemStepper::new(&m.system, s.newton)
         .reduction()

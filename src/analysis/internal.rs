@@ -127,6 +127,7 @@ pub fn internal_dynamics(
     // afresh for every state analysed along a run).
     let settings = NewtonSettings {
         solver: SolverKind::Dense,
+        multipliers: true,
         ..settings
     };
     let mut stepper = BemStepper::new(system, settings);

@@ -383,7 +383,14 @@ impl QuadraticBank {
 
     /// Function `f` at q.
     pub fn value(&self, f: usize, q: &[f64]) -> f64 {
-        let (constant, linear, bilinear) = self.terms(f);
+        let mut value = [0.0];
+        self.values_into(f, q, &mut value);
+        value[0]
+    }
+
+    /// Functions `first..first + out.len()` at q into `out`, each as [`QuadraticBank::value`]
+    /// gives it (one check of q's length for all).
+    pub fn values_into(&self, first: usize, q: &[f64], out: &mut [f64]) {
         assert!(
             q.len() > self.largest,
             "a coordinate vector of the bank's size"
@@ -392,9 +399,12 @@ impl QuadraticBank {
             // SAFETY: every term's index is at most `largest` (push), below q.len().
             unsafe { *q.get_unchecked(k) }
         };
-        let linear: f64 = linear.iter().map(|&(k, g)| g * at(k)).sum();
-        let bilinear: f64 = bilinear.iter().map(|&(i, j, h)| h * at(i) * at(j)).sum();
-        constant + linear + bilinear
+        for (f, v) in (first..).zip(out) {
+            let (constant, linear, bilinear) = self.terms(f);
+            let linear: f64 = linear.iter().map(|&(k, g)| g * at(k)).sum();
+            let bilinear: f64 = bilinear.iter().map(|&(i, j, h)| h * at(i) * at(j)).sum();
+            *v = constant + linear + bilinear;
+        }
     }
 
     /// Function `f` at q_n and q_{n+1}, and `w ∇f(q_{n+1/2})` added into `out`, as

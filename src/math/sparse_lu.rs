@@ -32,10 +32,12 @@ pub struct StaticLu {
     values: Vec<f64>,
     /// Where each entry of A (in its compressed-column order) goes in `values`.
     a_target: Vec<Ix>,
-    /// The updates (target, entry of L) by each entry of U, in elimination order; those of
-    /// U's p-th entry end at `ops_end[p]`.
-    ops: Vec<(Ix, Ix)>,
+    /// The targets of the updates by each entry of U, in elimination order; those of U's
+    /// p-th entry (row k) end at `ops_end[p]`, and their sources are L's column k in order,
+    /// from `sources[p]` on (one index per update: the sources are consecutive).
+    ops: Vec<Ix>,
     ops_end: Vec<Ix>,
+    sources: Vec<Ix>,
     /// Dense work vector of the solves, zero between uses.
     work: Vec<f64>,
 }
@@ -127,6 +129,7 @@ impl StaticLu {
             a_target: Vec::new(),
             ops: Vec::new(),
             ops_end: Vec::new(),
+            sources: Vec::new(),
             work: vec![0.0; n],
         };
         lu.compile(col_ptr, row_idx)?;
@@ -164,6 +167,7 @@ impl StaticLu {
         let mut position = vec![Ix::MAX; n];
         self.a_target = vec![0; row_idx.len()];
         self.ops_end = vec![0; self.upper.rows.len()];
+        self.sources = vec![0; self.upper.rows.len()];
         for j in 0..n {
             for (p, row) in self.entries(j) {
                 position[row as usize] = p as Ix;
@@ -176,10 +180,11 @@ impl StaticLu {
             }
             for p in self.upper.range(j) {
                 let k = self.upper.rows[p] as usize;
-                for (q, r) in self.below(k).zip(self.lower.range(k)) {
+                self.sources[p] = self.below(k).start as Ix;
+                for r in self.lower.range(k) {
                     let target = position[self.lower.rows[r] as usize];
                     (target != Ix::MAX).then_some(())?;
-                    self.ops.push((target, q as Ix));
+                    self.ops.push(target);
                 }
                 self.ops_end[p] = self.ops.len() as Ix;
             }
@@ -205,10 +210,26 @@ impl StaticLu {
             && within(&self.row_position, n)
             && within(&self.col_perm, n)
             && within(&self.a_target, len)
-            && self
-                .ops
-                .iter()
-                .all(|&(t, l)| (t as usize) < len && (l as usize) < len)
+            && within(&self.ops, len)
+            && self.sources_valid(len)
+    }
+
+    /// Whether every update's source, `sources[p]` plus its place among U's p-th entry's
+    /// updates, is below `len`, and the updates' ends ascend to their count.
+    fn sources_valid(&self, len: usize) -> bool {
+        let mut op = 0;
+        let valid = self
+            .ops_end
+            .iter()
+            .zip(&self.sources)
+            .all(|(&end, &source)| {
+                let (end, count) = (end as usize, (end as usize).wrapping_sub(op));
+                op = end;
+                end <= self.ops.len() && count <= len && (source as usize) <= len - count
+            });
+        valid
+            && self.ops_end.len() == self.upper.rows.len()
+            && self.sources.len() == self.ops_end.len()
     }
 
     /// Refactorises A, given by its values in the compressed-column order of the pattern the
@@ -233,11 +254,12 @@ impl StaticLu {
             for p in self.upper.range(j) {
                 let (u, end) = (f[p], self.ops_end[p] as usize);
                 if u != 0.0 {
-                    for &(t, l) in &self.ops[op..end] {
+                    let source = self.sources[p] as usize;
+                    for (i, &t) in self.ops[op..end].iter().enumerate() {
                         // SAFETY: every target and source is below values.len()
                         // (indices_valid, checked when the factors were compiled).
                         unsafe {
-                            let x = *f.get_unchecked(l as usize);
+                            let x = *f.get_unchecked(source + i);
                             *f.get_unchecked_mut(t as usize) -= x * u;
                         }
                     }

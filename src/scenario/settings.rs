@@ -52,7 +52,12 @@ pub(crate) fn time_grid(check: &Check, t: &TimeSpec) -> Result<TimeGrid, Scenari
 
 /// The Newton settings of `[newton]`.
 pub(crate) fn newton(check: &Check, spec: &NewtonSpec) -> Result<NewtonSettings, ScenarioError> {
-    let mut newton = NewtonSettings::default();
+    // No output carries the eliminated constraints' multipliers (3-5 % of a reduced step on
+    // the bench chain).
+    let mut newton = NewtonSettings {
+        multipliers: false,
+        ..NewtonSettings::default()
+    };
     if let Some(tol) = spec.tolerance {
         let tol = check.positive("newton.tolerance", tol)?;
         if !(1e-16..=MAX_TOLERANCE).contains(&tol) {

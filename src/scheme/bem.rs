@@ -58,6 +58,11 @@ pub struct NewtonSettings {
     /// Carry each planar body's orientation as one angle, its rigidity multipliers
     /// eliminated ([`crate::scheme::reduced`]); the same solution in fewer unknowns.
     pub reduce: bool,
+    /// Recover the multipliers of the constraints the reduced step eliminates (rigidity, tree
+    /// joints) after each step; without, those entries of λ̄ are NaN, unless torque limits or
+    /// redundant drives need the full solution (a left-out angle's is zero either way). No
+    /// output file carries λ̄, so the scenarios leave them out.
+    pub multipliers: bool,
 }
 
 impl Default for NewtonSettings {
@@ -70,6 +75,7 @@ impl Default for NewtonSettings {
             reuse_across_steps: true,
             guess: Guess::Auto,
             reduce: true,
+            multipliers: true,
         }
     }
 }
@@ -590,10 +596,18 @@ impl<'s> BemStepper<'s> {
         let f = self.frame_at(start, x, red, frame);
         let bank = &self.bank;
         red.close_angles(start.q, f, |k, q1| match self.segments[k].packed {
-            Packed::Product { a, .. } => (bank.value(a, q1), bank.value(a + 1, q1)),
+            Packed::Product { a, .. } => {
+                let mut ab = [0.0; 2];
+                bank.values_into(a, q1, &mut ab);
+                (ab[0], ab[1])
+            }
             _ => unreachable!("a left-out angle is packed as a product"),
         });
-        red.recover_multipliers(f);
+        if self.settings.multipliers || self.reads.is_none() {
+            red.recover_multipliers(f);
+        } else {
+            red.forget_multipliers(f);
+        }
         self.eliminated_values(f);
         let unknowns = (&f.x[..], Some(&f.dq[..]));
         StepSolution::from_unknowns(start, unknowns, sizes, free, counts, (norm, &f.r))
@@ -626,11 +640,7 @@ impl<'s> BemStepper<'s> {
             }
             let rows = &mut f.r[n + s.row..n + s.row + s.rows];
             match s.packed {
-                Packed::Rows(first) => {
-                    for (k, v) in rows.iter_mut().enumerate() {
-                        *v = bank.value(first + k, q1);
-                    }
-                }
+                Packed::Rows(first) => bank.values_into(first, q1, rows),
                 // A left-out angle's row is set where it is closed (Reduction::close_angles).
                 Packed::Product { .. } => {}
                 Packed::No => c.value(q1, rows),

@@ -594,6 +594,17 @@ impl Reduction {
         }
     }
 
+    /// Sets the multipliers [`Reduction::recover_multipliers`] would recover (the tree joints'
+    /// and the rigidity multipliers) to NaN in the frame's full unknowns: not computed.
+    pub fn forget_multipliers(&self, frame: &mut Frame) {
+        for j in &self.joints {
+            frame.x[j.multiplier..j.multiplier + 2].fill(f64::NAN);
+        }
+        for s in &self.slots {
+            frame.x[s.multipliers..s.multipliers + 3].fill(f64::NAN);
+        }
+    }
+
     /// Adds the turn of the projection, ∂(J d_{n+1/2})/∂τ · r_d = −Σ_i d_{i,n+1}·r_{d_i}/(1 + τ²)
     /// over the body's directors (their rows carrying the tree centres' that follow them, as
     /// [`Reduction::project`] left them), to each angle's diagonal, at the reduced point of
