@@ -85,7 +85,7 @@ fn extrapolate_into(history: &[Vec<f64>], out: &mut Vec<f64>) {
     }
 }
 
-/// [`extrapolate_into`] of the entries `only` (ascending) if given, each the same sum in the
+/// [`extrapolate_into`] of the entries `only` if given, each the same sum in the
 /// same order; the other entries of `out` are NaN, so that a reader of them fails at once.
 fn extrapolate_entries(history: &[Vec<f64>], only: Option<&[usize]>, out: &mut Vec<f64>) {
     let Some(only) = only else {
@@ -93,16 +93,23 @@ fn extrapolate_entries(history: &[Vec<f64>], only: Option<&[usize]>, out: &mut V
     };
     let (weights, history) = weights(history);
     let len = history[0].len();
-    if out.len() != len || only.last().is_some_and(|&i| i >= len) {
+    if out.len() != len {
         out.clear();
         out.resize(len, f64::NAN);
     }
+    let largest = only.iter().copied().max();
+    if largest.is_some_and(|i| history.iter().any(|h| h.len() <= i)) {
+        panic!("an entry to extrapolate beyond a state's length");
+    }
+    // SAFETY: every entry of `only` is below every state's length and out's (checked above;
+    // out has the first state's length).
+    let at = |h: &Vec<f64>, i: usize| unsafe { *h.get_unchecked(i) };
     for &i in only {
-        let mut sum = weights[0] * history[0][i];
+        let mut sum = weights[0] * at(&history[0], i);
         for (w, h) in weights.iter().zip(history).skip(1) {
-            sum += w * h[i];
+            sum += w * at(h, i);
         }
-        out[i] = sum;
+        unsafe { *out.get_unchecked_mut(i) = sum };
     }
 }
 

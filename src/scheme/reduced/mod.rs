@@ -70,6 +70,8 @@ struct Passive {
 struct Dependent {
     coordinate: usize,
     coefficient: f64,
+    /// 1/a (exact for a revolute joint's a = ±1: the steps then equal the quotients).
+    inverse: f64,
     constant: f64,
     /// Its terms (q_t, g_t) in [`Reduction::terms`].
     terms: std::ops::Range<usize>,
@@ -207,6 +209,7 @@ impl Reduction {
                 dependents.push(Dependent {
                     coordinate: recipe.coordinate,
                     coefficient: recipe.coefficient,
+                    inverse: 1.0 / recipe.coefficient,
                     constant: recipe.constant,
                     terms: first..terms.len(),
                 });
@@ -488,7 +491,7 @@ impl Reduction {
                 .iter()
                 .map(|&(t, g)| g * frame.dq[t])
                 .sum();
-            let step = -(offset + sum) / d.coefficient;
+            let step = -(offset + sum) * d.inverse;
             frame.dq[d.coordinate] = step;
             frame.x[d.coordinate] = q0[d.coordinate] + step;
         }
@@ -570,7 +573,7 @@ impl Reduction {
         for j in self.joints.iter().rev() {
             for (k, &dep) in j.dependents.iter().enumerate() {
                 let d = &self.dependents[dep];
-                let lambda = -frame.r[d.coordinate] / d.coefficient;
+                let lambda = -frame.r[d.coordinate] * d.inverse;
                 frame.x[j.multiplier + k] = lambda;
                 frame.r[d.coordinate] += d.coefficient * lambda;
                 for &(t, g) in &self.terms[d.terms.clone()] {
