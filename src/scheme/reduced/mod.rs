@@ -633,7 +633,14 @@ impl Reduction {
             let (a, b) = ab(p.constraint, &frame.x);
             let alpha = b.atan2(a);
             let guess = frame.x[p.theta];
-            let turns = ((guess - alpha) / std::f64::consts::PI).round();
+            let t = (guess - alpha) / std::f64::consts::PI;
+            // round(t) is ±0 for |t| < 1/2, the branch of the guess (the usual case) without
+            // the call round is on x86-64 before SSE4.1.
+            let turns = if t.abs() < 0.5 {
+                0.0_f64.copysign(t)
+            } else {
+                t.round()
+            };
             let theta = alpha + turns * std::f64::consts::PI;
             frame.x[p.theta] = theta;
             frame.dq[p.theta] = theta - q0[p.theta];
