@@ -622,7 +622,9 @@ impl Reduction {
 
     /// Sets each left-out angle to the root of its constraint nearest its guess, Θ =
     /// atan2(b, a) + kπ with `ab(constraint, q_{n+1})` = (a, b), its multiplier to zero and
-    /// its constraint's row of the frame's residual to a sin Θ − b cos Θ (round-off).
+    /// its constraint's row of the frame's residual to a sin Θ − b cos Θ, which is zero where
+    /// Θ is atan2's root itself (k = 0): there a sin Θ − b cos Θ would only measure the
+    /// roundings of sin and cos.
     pub fn close_angles(
         &self,
         q0: &[f64],
@@ -634,19 +636,20 @@ impl Reduction {
             let alpha = b.atan2(a);
             let guess = frame.x[p.theta];
             let t = (guess - alpha) / std::f64::consts::PI;
-            // round(t) is ±0 for |t| < 1/2, the branch of the guess (the usual case) without
+            // The branch of the guess (|t| < 1/2, the usual case): round(t) is ±0, without
             // the call round is on x86-64 before SSE4.1.
-            let turns = if t.abs() < 0.5 {
-                0.0_f64.copysign(t)
-            } else {
-                t.round()
-            };
+            let near = t.abs() < 0.5;
+            let turns = if near { 0.0_f64.copysign(t) } else { t.round() };
             let theta = alpha + turns * std::f64::consts::PI;
             frame.x[p.theta] = theta;
             frame.dq[p.theta] = theta - q0[p.theta];
             frame.x[p.multiplier] = 0.0;
-            let (sine, cosine) = theta.sin_cos();
-            frame.r[p.multiplier] = a * sine - b * cosine;
+            frame.r[p.multiplier] = if near {
+                0.0
+            } else {
+                let (sine, cosine) = theta.sin_cos();
+                a * sine - b * cosine
+            };
         }
     }
 
