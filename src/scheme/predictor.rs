@@ -104,12 +104,24 @@ fn extrapolate_entries(history: &[Vec<f64>], only: Option<&[usize]>, out: &mut V
     // SAFETY: every entry of `only` is below every state's length and out's (checked above;
     // out has the first state's length).
     let at = |h: &Vec<f64>, i: usize| unsafe { *h.get_unchecked(i) };
+    let set = |out: &mut Vec<f64>, i: usize, v: f64| unsafe { *out.get_unchecked_mut(i) = v };
+    if let ([w0, w1, w2, w3], [h0, h1, h2, h3]) = (weights, history) {
+        // The cubic (every step past the third), the sum in the same order, unrolled.
+        for &i in only {
+            set(
+                out,
+                i,
+                w0 * at(h0, i) + w1 * at(h1, i) + w2 * at(h2, i) + w3 * at(h3, i),
+            );
+        }
+        return;
+    }
     for &i in only {
         let mut sum = weights[0] * at(&history[0], i);
         for (w, h) in weights.iter().zip(history).skip(1) {
             sum += w * at(h, i);
         }
-        unsafe { *out.get_unchecked_mut(i) = sum };
+        set(out, i, sum);
     }
 }
 
