@@ -325,6 +325,23 @@ pub trait NewtonMatrix {
     }
 }
 
+/// max(start, maxᵢ |xᵢ|) for start ≥ 0, in four running maxima so that the comparisons do not
+/// wait on each other (a maximum is exact in any order; a NaN is passed over, as f64::max
+/// passes it).
+pub fn max_abs_from(start: f64, x: &[f64]) -> f64 {
+    let larger = |m: f64, v: &f64| if v.abs() > m { v.abs() } else { m };
+    let mut lanes = [start; 4];
+    let chunks = x.chunks_exact(4);
+    let rest = chunks.remainder();
+    for chunk in chunks {
+        for (m, v) in lanes.iter_mut().zip(chunk) {
+            *m = larger(*m, v);
+        }
+    }
+    let four = lanes.iter().fold(start, larger);
+    rest.iter().fold(four, larger)
+}
+
 /// A Newton matrix of `n` unknowns with the factorisation `kind`.
 pub fn newton_matrix(n: usize, kind: SolverKind) -> Box<dyn NewtonMatrix> {
     if kind != SolverKind::Dense {

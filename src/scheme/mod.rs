@@ -9,4 +9,5 @@ pub mod predictor;
 pub mod reduced;
 pub mod redundant;
 pub mod simulate;
+pub mod solution;
 pub mod start;
