@@ -130,6 +130,8 @@ pub struct BemStepper<'s> {
     /// The Newton iteration's work vectors (residual, trial point, its residual, unknowns,
     /// direction), kept between steps.
     buffers: [Vec<f64>; 5],
+    /// Vectors handed back by the caller ([`BemStepper::spare`]), storage for the solutions.
+    spare: Vec<Vec<f64>>,
 }
 
 /// The rows of one constraint, and where its functions are in the bank if they are packed
@@ -219,7 +221,15 @@ impl<'s> BemStepper<'s> {
             frame: None,
             reads,
             buffers: Default::default(),
+            spare: Vec::new(),
         }
+    }
+
+    /// Where a caller hands back the vectors of states it is done with: the next solutions
+    /// take their storage from them (a fresh allocation per vector costs about 2 % of a step
+    /// on the bench chain).
+    pub fn spare(&mut self) -> &mut Vec<Vec<f64>> {
+        &mut self.spare
     }
 
     /// The entries of the guesses of q_{n+1} and λ̄ that [`BemStepper::step`] reads, if it
@@ -482,19 +492,21 @@ impl<'s> BemStepper<'s> {
         red.add_curvature(f, sink);
     }
 
-    /// The converged step from the iteration's unknowns `x` and residual `r`.
+    /// The converged step from the iteration's unknowns `x` and residual `r` (its vectors'
+    /// storage from `spare`).
     fn converged(
         &self,
         start: &StepStart,
         (x, r): (&[f64], &[f64]),
         frame: &mut Option<Frame>,
-        counts: (usize, usize),
-        norm: f64,
+        (counts, norm): ((usize, usize), f64),
+        spare: &mut Vec<Vec<f64>>,
     ) -> StepSolution {
         let sizes = (self.system.dim(), self.constraints);
         let free = vec![false; self.system.actuators.len()];
         let Some(red) = &self.reduction else {
-            return StepSolution::from_unknowns(start, (x, None), sizes, free, counts, (norm, r));
+            let (x, r) = ((x, None), (norm, r));
+            return StepSolution::from_unknowns(spare, start, x, sizes, free, counts, r);
         };
         let f = self.frame_at(start, x, red, frame);
         let bank = &self.bank;
@@ -513,7 +525,7 @@ impl<'s> BemStepper<'s> {
         }
         self.eliminated_values(f);
         let unknowns = (&f.x[..], Some(&f.dq[..]));
-        StepSolution::from_unknowns(start, unknowns, sizes, free, counts, (norm, &f.r))
+        StepSolution::from_unknowns(spare, start, unknowns, sizes, free, counts, (norm, &f.r))
     }
 
     /// The frame holding the full unknowns and residual at the reduced point `x`, evaluated
@@ -717,6 +729,7 @@ impl<'s> BemStepper<'s> {
         // Newton direction: kept from step to step (a fresh allocation for each costs about
         // 4 % of a step on small chains).
         let [mut r, mut trial, mut rt, _, mut dx] = std::mem::take(&mut self.buffers);
+        let mut spare = std::mem::take(&mut self.spare);
         for v in [&mut r, &mut trial, &mut rt] {
             v.clear();
             v.resize(x.len(), 0.0);
@@ -751,7 +764,9 @@ impl<'s> BemStepper<'s> {
                 let level = self.iteration_level(&x, n, frame);
                 if self.stops(norm, previous, last_fresh, level) {
                     let counts = (iteration, factorisations);
-                    break 'newton Ok(self.converged(start, (&x, &r), frame, counts, norm));
+                    let at = (start, (&x[..], &r[..]), &mut *frame);
+                    let solution = self.converged(at.0, at.1, at.2, (counts, norm), &mut spare);
+                    break 'newton Ok(solution);
                 }
                 if iteration == self.settings.max_iterations {
                     break;
@@ -798,6 +813,7 @@ impl<'s> BemStepper<'s> {
             Err(fail(self.settings.max_iterations, norm, "no convergence"))
         };
         self.buffers = [r, trial, rt, x, dx];
+        self.spare = spare;
         result
     }
 }

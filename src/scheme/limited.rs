@@ -196,6 +196,7 @@ fn solution(
     let ny = x.len() - active.len();
     let n = start.q.len();
     StepSolution::from_unknowns(
+        &mut Vec::new(),
         start,
         (&unknowns.physical(sys, start, x), None),
         (n, ny - n),

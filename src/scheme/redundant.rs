@@ -174,6 +174,7 @@ impl BemStepper<'_> {
                 if size <= 1e-11 * mu_scale && servo <= self.settings.tolerance * level {
                     let saturated = active.iter().map(|b| *b != Bound::Free).collect();
                     return Ok(StepSolution::from_unknowns(
+                        &mut Vec::new(),
                         start,
                         (&x, None),
                         (n, ny - n),

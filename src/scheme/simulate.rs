@@ -109,10 +109,10 @@ impl Trajectory {
     }
 
     /// Forgets the first `count` states and the steps from them.
-    fn drop_front(&mut self, count: usize) {
-        self.q.drain(..count);
-        self.v.drain(..count);
-        self.lambda.drain(..count);
+    fn drop_front(&mut self, count: usize, spare: &mut Vec<Vec<f64>>) {
+        spare.extend(self.q.drain(..count));
+        spare.extend(self.v.drain(..count));
+        spare.extend(self.lambda.drain(..count));
         self.energy.drain(..count);
         self.torques.drain(..count);
         self.saturated.drain(..count);
@@ -251,7 +251,12 @@ pub fn simulate_streamed(
     let mut traj = initial_state(system, q0, v0, grid.start);
     // Entries of `traj` already handed to the sink.
     let mut handed = 0;
-    let mut hand_on = |traj: &mut Trajectory, handed: &mut usize, keep: usize| -> bool {
+    // The states handed on and dropped leave their vectors to the stepper's next solutions.
+    let mut hand_on = |traj: &mut Trajectory,
+                       handed: &mut usize,
+                       keep: usize,
+                       spare: &mut Vec<Vec<f64>>|
+     -> bool {
         let Some(sink) = sink.as_deref_mut() else {
             return true;
         };
@@ -259,13 +264,13 @@ pub fn simulate_streamed(
             return false;
         }
         let drop = traj.len().saturating_sub(keep);
-        traj.drop_front(drop);
+        traj.drop_front(drop, spare);
         *handed = traj.len();
         true
     };
     for n in 0..grid.steps {
         if let Err(error) = advance(system, (&mut stepper, &mut predictor), &mut traj, grid, n) {
-            hand_on(&mut traj, &mut handed, usize::MAX);
+            hand_on(&mut traj, &mut handed, usize::MAX, stepper.spare());
             return Err(RunError {
                 error,
                 partial: Box::new(traj),
@@ -273,18 +278,18 @@ pub fn simulate_streamed(
         }
         after_step(n + 1);
         let at = (n + 2, grid.time(n + 1));
-        if traj.len() >= PART_STATES + KEPT_STATES && !hand_on(&mut traj, &mut handed, KEPT_STATES)
-        {
+        let full = traj.len() >= PART_STATES + KEPT_STATES;
+        if full && !hand_on(&mut traj, &mut handed, KEPT_STATES, stepper.spare()) {
             return Err(stopped(traj, at, SINK_STOPPED));
         }
         if stop() && n + 1 < grid.steps {
-            if !hand_on(&mut traj, &mut handed, usize::MAX) {
+            if !hand_on(&mut traj, &mut handed, usize::MAX, stepper.spare()) {
                 return Err(stopped(traj, at, SINK_STOPPED));
             }
             return Err(stopped(traj, at, INTERRUPTED));
         }
     }
-    if !hand_on(&mut traj, &mut handed, usize::MAX) {
+    if !hand_on(&mut traj, &mut handed, usize::MAX, stepper.spare()) {
         let at = (grid.steps, grid.time(grid.steps));
         return Err(stopped(traj, at, SINK_STOPPED));
     }

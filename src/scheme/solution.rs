@@ -63,8 +63,10 @@ impl StepSolution {
     /// The solution from the converged unknowns x = [q_{n+1}, λ̄, μ] of a step with `n`
     /// coordinates and `m` constraints, and the step residual r there (norm and rows);
     /// v_{n+1} = 2(q_{n+1} − q_n)/Δt − v_n (eq. 4), with q_{n+1} − q_n from `steps` where the
-    /// iteration computed them as such (the reduced step), else from x.
+    /// iteration computed them as such (the reduced step), else from x. The vectors of q, v
+    /// and λ̄ take their storage from `spare` where it has any (states a caller is done with).
     pub fn from_unknowns(
+        spare: &mut Vec<Vec<f64>>,
         start: &StepStart,
         (x, steps): (&[f64], Option<&[f64]>),
         (n, m): (usize, usize),
@@ -72,26 +74,31 @@ impl StepSolution {
         (iterations, factorisations): (usize, usize),
         (residual, r): (f64, &[f64]),
     ) -> Self {
-        let q = x[..n].to_vec();
+        let mut storage = || {
+            let mut v = spare.pop().unwrap_or_default();
+            v.clear();
+            v
+        };
+        let mut q = storage();
+        q.extend_from_slice(&x[..n]);
+        let (mut v, mut lambda) = (storage(), storage());
+        lambda.extend_from_slice(&x[n..n + m]);
         let velocity = |(d, v): (f64, &f64)| 2.0 * d / start.dt - v;
         // The reduced step's velocities with 2/Δt as one factor (no division per coordinate).
         let rate = 2.0 / start.dt;
-        let v = match steps {
-            Some(d) => (d[..n].iter().zip(start.v))
-                .map(|(d, v)| rate * d - v)
-                .collect(),
-            None => q
-                .iter()
-                .zip(start.q)
-                .map(|(a, b)| a - b)
-                .zip(start.v)
-                .map(velocity)
-                .collect(),
-        };
+        match steps {
+            Some(d) => v.extend((d[..n].iter().zip(start.v)).map(|(d, v)| rate * d - v)),
+            None => v.extend(
+                (q.iter().zip(start.q))
+                    .map(|(a, b)| a - b)
+                    .zip(start.v)
+                    .map(velocity),
+            ),
+        }
         Self {
             q,
             v,
-            lambda: x[n..n + m].to_vec(),
+            lambda,
             mu: x[n + m..].to_vec(),
             saturated,
             iterations,
