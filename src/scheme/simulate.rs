@@ -110,9 +110,14 @@ impl Trajectory {
 
     /// Forgets the first `count` states and the steps from them.
     fn drop_front(&mut self, count: usize, spare: &mut Vec<Vec<f64>>) {
-        spare.extend(self.q.drain(..count));
-        spare.extend(self.v.drain(..count));
-        spare.extend(self.lambda.drain(..count));
+        // State by state as λ̄, v, q: the next solution takes them back as q, v, λ̄, each
+        // vector at its own size.
+        let states = (self.q.drain(..count))
+            .zip(self.v.drain(..count))
+            .zip(self.lambda.drain(..count));
+        for ((q, v), lambda) in states {
+            spare.extend([lambda, v, q]);
+        }
         self.energy.drain(..count);
         self.torques.drain(..count);
         self.saturated.drain(..count);
