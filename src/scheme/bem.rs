@@ -127,11 +127,22 @@ pub struct BemStepper<'s> {
     frame: Option<Frame>,
     /// The entries of the guesses of q_{n+1} and λ̄ that a step reads, if not all.
     reads: Option<(Vec<usize>, Vec<usize>)>,
-    /// The Newton iteration's work vectors (residual, trial point, its residual, unknowns,
-    /// direction), kept between steps.
-    buffers: [Vec<f64>; 5],
+    /// The Newton iteration's work vectors, kept between steps.
+    work: Work,
     /// Vectors handed back by the caller ([`BemStepper::spare`]), storage for the solutions.
     spare: Vec<Vec<f64>>,
+}
+
+/// The Newton iteration's work vectors, kept from step to step (a fresh allocation for each
+/// costs about 4 % of a step on small chains, and page faults on long ones).
+#[derive(Default)]
+struct Work {
+    residual: Vec<f64>,
+    /// The line search's trial point and its residual.
+    trial: Vec<f64>,
+    trial_residual: Vec<f64>,
+    unknowns: Vec<f64>,
+    direction: Vec<f64>,
 }
 
 /// The rows of one constraint, and where its functions are in the bank if they are packed
@@ -220,7 +231,7 @@ impl<'s> BemStepper<'s> {
             reduction,
             frame: None,
             reads,
-            buffers: Default::default(),
+            work: Work::default(),
             spare: Vec::new(),
         }
     }
@@ -689,7 +700,7 @@ impl<'s> BemStepper<'s> {
         // memory traffic).
         let guesses = [q_guess, lambda_guess, mu_guess];
         let mut frame = self.frame.take();
-        let mut x = std::mem::take(&mut self.buffers[3]);
+        let mut x = std::mem::take(&mut self.work.unknowns);
         let n = match &self.reduction {
             Some(red) => {
                 red.start_into(start.q, guesses, &mut frame, &mut x);
@@ -725,10 +736,14 @@ impl<'s> BemStepper<'s> {
                 "the number of actuators differs from the number of servo equations",
             ));
         }
-        // The residual, the line search's trial point and its residual, the unknowns and the
-        // Newton direction: kept from step to step (a fresh allocation for each costs about
-        // 4 % of a step on small chains).
-        let [mut r, mut trial, mut rt, _, mut dx] = std::mem::take(&mut self.buffers);
+        // The unknowns `x` come in from the caller, taken out of the work vectors.
+        let Work {
+            residual: mut r,
+            mut trial,
+            trial_residual: mut rt,
+            direction: mut dx,
+            ..
+        } = std::mem::take(&mut self.work);
         let mut spare = std::mem::take(&mut self.spare);
         for v in [&mut r, &mut trial, &mut rt] {
             v.clear();
@@ -764,9 +779,8 @@ impl<'s> BemStepper<'s> {
                 let level = self.iteration_level(&x, n, frame);
                 if self.stops(norm, previous, last_fresh, level) {
                     let counts = (iteration, factorisations);
-                    let at = (start, (&x[..], &r[..]), &mut *frame);
-                    let solution = self.converged(at.0, at.1, at.2, (counts, norm), &mut spare);
-                    break 'newton Ok(solution);
+                    let at = (&x[..], &r[..]);
+                    break 'newton Ok(self.converged(start, at, frame, (counts, norm), &mut spare));
                 }
                 if iteration == self.settings.max_iterations {
                     break;
@@ -812,7 +826,13 @@ impl<'s> BemStepper<'s> {
             }
             Err(fail(self.settings.max_iterations, norm, "no convergence"))
         };
-        self.buffers = [r, trial, rt, x, dx];
+        self.work = Work {
+            residual: r,
+            trial,
+            trial_residual: rt,
+            unknowns: x,
+            direction: dx,
+        };
         self.spare = spare;
         result
     }

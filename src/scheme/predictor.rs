@@ -53,14 +53,6 @@ pub struct Predictor {
     velocities: bool,
 }
 
-/// The next entry of `history` (oldest first, one to four entries) by the polynomial through
-/// them: constant, linear, quadratic or cubic extrapolation.
-pub fn extrapolate(history: &[Vec<f64>]) -> Vec<f64> {
-    let mut out = Vec::new();
-    extrapolate_into(history, &mut out);
-    out
-}
-
 /// The weights of the polynomial through the last (up to four) entries of a history of
 /// `len` entries, oldest first, and those entries.
 fn weights(history: &[Vec<f64>]) -> (&'static [f64], &[Vec<f64>]) {
@@ -73,7 +65,8 @@ fn weights(history: &[Vec<f64>]) -> (&'static [f64], &[Vec<f64>]) {
     (weights, &history[history.len() - weights.len()..])
 }
 
-/// [`extrapolate`] into `out` (its storage reused).
+/// The next entry of `history` (oldest first, one to four entries) by the polynomial through
+/// them (constant, linear, quadratic or cubic extrapolation) into `out`.
 fn extrapolate_into(history: &[Vec<f64>], out: &mut Vec<f64>) {
     let (weights, history) = weights(history);
     // Entry by entry in the order of the weights (the sum of w_k h_k[i]), one pass over each
@@ -97,6 +90,7 @@ fn extrapolate_entries(history: &[Vec<f64>], only: Option<&[usize]>, out: &mut V
         out.clear();
         out.resize(len, f64::NAN);
     }
+    // One pass over `only` bounds every entry (its order is free: a public caller's).
     let largest = only.iter().copied().max();
     if largest.is_some_and(|i| history.iter().any(|h| h.len() <= i)) {
         panic!("an entry to extrapolate beyond a state's length");
@@ -136,20 +130,9 @@ impl Predictor {
     }
 
     /// The guess of q_{n+1} from the last (up to four) positions `q` and velocities `v`
-    /// (oldest first) and the step `dt`; at the start (one state) q_n + Δt v_n.
-    pub fn guess(&mut self, q: &[Vec<f64>], v: &[Vec<f64>], dt: f64) -> &[f64] {
-        self.guess_entries(q, v, dt, None)
-    }
-
-    /// [`Predictor::guess`] of the entries `only` (ascending) where given and the positions'
-    /// polynomial alone is used, the others NaN.
-    pub fn guess_entries(
-        &mut self,
-        q: &[Vec<f64>],
-        v: &[Vec<f64>],
-        dt: f64,
-        only: Option<&[usize]>,
-    ) -> &[f64] {
+    /// (oldest first) and the step `dt`; at the start (one state) q_n + Δt v_n. Where the
+    /// positions' polynomial alone is used, only the entries `only` if given, the others NaN.
+    fn guess(&mut self, q: &[Vec<f64>], v: &[Vec<f64>], dt: f64, only: Option<&[usize]>) -> &[f64] {
         let (qn, vn) = (&q[q.len() - 1], &v[v.len() - 1]);
         self.competing = self.adaptive && q.len() > 1;
         let only = only.filter(|_| !self.adaptive);
@@ -175,9 +158,9 @@ impl Predictor {
         }
     }
 
-    /// The guesses of q_{n+1} ([`Predictor::guess_entries`]) and of λ̄, the polynomial through
-    /// `lambda` (the multipliers of the last steps, oldest first), of the entries `reads` (of
-    /// q, of λ̄) where given.
+    /// The guesses of q_{n+1} (the better of the two extrapolations) and of λ̄, the
+    /// polynomial through `lambda` (the multipliers of the last steps, oldest first), of the
+    /// entries `reads` (of q, of λ̄) where given.
     pub fn guesses(
         &mut self,
         (q, v, lambda): Histories<'_>,
@@ -185,7 +168,7 @@ impl Predictor {
         reads: Option<(&[usize], &[usize])>,
     ) -> (&[f64], &[f64]) {
         extrapolate_entries(lambda, reads.map(|r| r.1), &mut self.multipliers);
-        self.guess_entries(q, v, dt, reads.map(|r| r.0));
+        self.guess(q, v, dt, reads.map(|r| r.0));
         let q_guess = if self.competing && self.velocities {
             &self.midpoint
         } else {
