@@ -138,3 +138,12 @@ fn a_singular_matrix_is_reported() {
     let solved = sparse.factor(&mut fill(&singular)) && sparse.solve(&[1.0, 1.0]).is_some();
     assert!(!solved, "a singular matrix gave a solution");
 }
+
+#[test]
+fn a_structurally_singular_matrix_is_reported_without_a_panic() {
+    // Column 1 has no entry at all: no pivot can be found for it.
+    let empty_column = vec![(0, 0, 2.0), (1, 0, 1.0)];
+    let mut sparse = SparseNewton::new(2);
+    assert!(!sparse.factor(&mut fill(&empty_column)));
+    assert!(sparse.solve(&[1.0, 1.0]).is_none());
+}

@@ -2,8 +2,8 @@
 //!
 //! Elements write matrix entries through [`Sink`] without knowing the storage; the Newton
 //! iteration solves through [`LinearSolver`] (dense, faer's partial-pivoting LU) or through a
-//! [`NewtonMatrix`]: dense storage with an in-place LU, or one sparse pattern pivoted by faer
-//! and refactorised on its pivots ([`crate::math::sparse_lu`]).
+//! [`NewtonMatrix`]: dense storage with an in-place LU, or one sparse pattern (ordered by
+//! faer's COLAMD) pivoted and refactorised on its pivots ([`crate::math::sparse_lu`]).
 
 use faer::Mat;
 use faer::prelude::Solve;
@@ -255,7 +255,7 @@ pub enum SolverKind {
     Auto,
     /// An in-place dense partial-pivoting LU, full Newton steps.
     Dense,
-    /// A sparse LU on a fixed pattern: pivots chosen by faer's partial pivoting, refactorised
+    /// A sparse LU on a fixed pattern: pivots chosen by partial pivoting, refactorised
     /// on them ([`crate::math::sparse_lu::StaticLu`]), kept across steps as chord matrices
     /// above [`CHORD_LIMIT`] unknowns.
     Sparse,
@@ -456,17 +456,13 @@ impl NewtonMatrix for DenseNewton {
 }
 
 /// Sparse storage in one fixed pattern: the fill-reducing column ordering is computed once
-/// from the first assembly and the row pivots by faer's simplicial left-looking LU with partial
-/// pivoting; later assemblies are refactorised on those pivots ([`StaticLu`]) and pivoted
+/// from the first assembly and the row pivots by a left-looking LU with partial pivoting
+/// ([`StaticLu::pivoting`]); later assemblies are refactorised on those pivots ([`StaticLu`]) and pivoted
 /// afresh only when a pivot has become small.
 pub struct SparseNewton {
     n: usize,
     entries: Triplets,
     pattern: Option<SparsePattern>,
-    /// faer's factors of the last pivoting factorisation (their storage kept).
-    lu: faer::sparse::linalg::lu::simplicial::SimplicialLu<Ix, f64>,
-    /// The row interchanges of the pivoting factorisation (work arrays).
-    rows: (Vec<Ix>, Vec<Ix>),
     /// The factors the solves use, valid when `factored`.
     factors: Option<StaticLu>,
     factored: bool,
@@ -486,8 +482,6 @@ struct SparsePattern {
     slots: Vec<usize>,
     values: Vec<f64>,
     col_perm: faer::perm::Perm<Ix>,
-    /// Work space of the pivoting factorisation.
-    work: faer::dyn_stack::MemBuffer,
 }
 
 /// Adds each assembled entry at its slot among the pattern's values.
@@ -590,8 +584,6 @@ impl SparseNewton {
             n,
             entries: Triplets::default(),
             pattern: None,
-            lu: faer::sparse::linalg::lu::simplicial::SimplicialLu::new(),
-            rows: (vec![0; n], vec![0; n]),
             factors: None,
             factored: false,
             pivotings: 0,
@@ -606,7 +598,7 @@ impl SparseNewton {
 
     fn build_pattern(&self) -> Option<SparsePattern> {
         use faer::dyn_stack::{MemBuffer, MemStack};
-        use faer::sparse::linalg::{colamd, lu::simplicial};
+        use faer::sparse::linalg::colamd;
         let n = self.n;
         // 32-bit indices: the factors of a long chain are read once per Newton iteration, and
         // a quarter less memory to stream keeps the time per step linear in N.
@@ -648,10 +640,6 @@ impl SparseNewton {
             MemStack::new(&mut mem),
         )
         .ok()?;
-        let req = simplicial::factorize_simplicial_numeric_lu_scratch::<Ix, f64>(n, n).or(
-            simplicial::solve_in_place_scratch::<Ix, f64>(n, 1, faer::Par::Seq),
-        );
-        let work = MemBuffer::try_new(req).ok()?;
         Some(SparsePattern {
             #[cfg(debug_assertions)]
             rows: self.entries.rows.clone(),
@@ -665,7 +653,6 @@ impl SparseNewton {
                 col_perm_inv.into_boxed_slice(),
                 n,
             ),
-            work,
         })
     }
 }
@@ -703,30 +690,15 @@ impl SparseNewton {
         true
     }
 
-    /// Factorises the assembled values with partial pivoting (faer) and takes the pivots
-    /// and patterns for the refactorisations; whether the factors are there.
+    /// Factorises the assembled values with partial pivoting and takes the pivots and
+    /// patterns for the refactorisations; whether the factors are there.
     fn pivot(&mut self) -> bool {
-        let Some(p) = self.pattern.as_mut() else {
+        let Some(p) = self.pattern.as_ref() else {
             return false;
         };
         self.pivotings += 1;
-        let (forward, inverse) = &mut self.rows;
-        let a = faer::sparse::SparseColMatRef::new(p.structure.as_ref(), &p.values);
-        let ok = faer::sparse::linalg::lu::simplicial::factorize_simplicial_numeric_lu(
-            forward,
-            inverse,
-            &mut self.lu,
-            a,
-            p.col_perm.as_ref(),
-            faer::dyn_stack::MemStack::new(&mut p.work),
-        )
-        .is_ok();
         let pattern = (p.structure.col_ptr(), p.structure.row_idx());
-        self.factors = if ok {
-            StaticLu::from_faer(&self.lu, inverse, p.col_perm.arrays().0, pattern)
-        } else {
-            None
-        };
+        self.factors = StaticLu::pivoting(p.col_perm.arrays().0, pattern, &p.values);
         self.factors.is_some()
     }
 }

@@ -6,7 +6,10 @@
 //! Peierls) has no search left in it: it is compiled once into a list of updates
 //! F\[t\] −= F\[l\] · F\[u\] on one flat array F of the factors' entries, and a refactorisation
 //! runs that list. A pivot that has become small against its column (a multiplier above
-//! [`GROWTH_LIMIT`]) makes [`StaticLu::refactor`] fail, and the caller pivots afresh.
+//! [`GROWTH_LIMIT`]) makes [`StaticLu::refactor`] fail, and the caller pivots afresh
+//! ([`StaticLu::pivoting`]: the same elimination with a pivot search, writing the factors in
+//! the refactorisation's layout; faer's simplicial LU and a copy of its factors into that
+//! layout took a quarter more instructions on the chain N = 30).
 
 /// Index type of the factors (32 bits: the factors are streamed at every solve).
 pub type Ix = u32;
@@ -63,65 +66,144 @@ impl Pattern {
     }
 }
 
-/// The entries of one column of faer's factors: (pivot row, value) of U above the diagonal,
-/// U's diagonal, and L below it.
-type Column = (Vec<(Ix, f64)>, f64, Vec<(Ix, f64)>);
+/// The columns of L and U as the pivoting factorisation finds them: L's rows still the rows
+/// of A (their pivot positions are known only at the end).
+#[derive(Default)]
+struct Columns {
+    upper: Pattern,
+    upper_values: Vec<f64>,
+    diagonal: Vec<f64>,
+    lower: Pattern,
+    lower_values: Vec<f64>,
+}
 
-fn faer_column(
-    lu: &faer::sparse::linalg::lu::simplicial::SimplicialLu<Ix, f64>,
-    j: usize,
-) -> Column {
-    let (l, u) = (lu.l_factor_unsorted(), lu.u_factor_unsorted());
-    let mut diagonal = 0.0;
-    let mut upper: Vec<(Ix, f64)> = u
-        .row_idx_of_col_raw(j)
-        .iter()
-        .zip(u.val_of_col(j))
-        .filter_map(|(&i, &v)| {
-            if i as usize == j {
-                diagonal = v;
-                None
-            } else {
-                Some((i, v))
+/// The state of the pivoting factorisation: each row's pivot position (`Ix::MAX` while it has
+/// none) and each position's row, and the work of one column: the dense column x (zero
+/// outside `touched`), which rows it touches, and the pivot positions still to eliminate.
+struct ColumnWork {
+    position: Vec<Ix>,
+    pivot_row: Vec<Ix>,
+    x: Vec<f64>,
+    marked: Vec<bool>,
+    touched: Vec<Ix>,
+    pending: std::collections::BinaryHeap<std::cmp::Reverse<Ix>>,
+}
+
+impl ColumnWork {
+    /// Marks row r of the column as structurally non-zero; a pivoted row's position is queued
+    /// for elimination.
+    fn mark(&mut self, r: Ix) {
+        if !self.marked[r as usize] {
+            self.marked[r as usize] = true;
+            self.touched.push(r);
+            if self.position[r as usize] != Ix::MAX {
+                self.pending
+                    .push(std::cmp::Reverse(self.position[r as usize]));
             }
-        })
-        .collect();
-    upper.sort_unstable_by_key(|e| e.0);
-    let lower = l
-        .row_idx_of_col_raw(j)
-        .iter()
-        .zip(l.val_of_col(j))
-        .filter(|e| *e.0 as usize != j)
-        .map(|(&i, &v)| (i, v))
-        .collect();
-    (upper, diagonal, lower)
+        }
+    }
+}
+
+impl Columns {
+    /// Column j of L and U (Gilbert & Peierls): x = A's column `a` less L's columns k times
+    /// U_kj in ascending k (a row of L's column k is pivoted only after k, so ascending order
+    /// is an order of the triangular solve, and it is [`StaticLu::refactor`]'s: the values
+    /// come out as a refactorisation on these pivots computes them), then the largest entry
+    /// of the rows not yet pivoted as the pivot. `false` if there is none or it is zero.
+    fn eliminate(&mut self, (a_rows, a_values): (&[Ix], &[f64]), w: &mut ColumnWork) -> bool {
+        for (&r, &v) in a_rows.iter().zip(a_values) {
+            w.mark(r);
+            w.x[r as usize] += v;
+        }
+        let mut rows = Vec::new();
+        while let Some(std::cmp::Reverse(k)) = w.pending.pop() {
+            let u = w.x[w.pivot_row[k as usize] as usize];
+            rows.push(k);
+            self.upper_values.push(u);
+            let range = self.lower.range(k as usize);
+            for (&i, &l) in self.lower.rows[range.clone()]
+                .iter()
+                .zip(&self.lower_values[range])
+            {
+                w.mark(i);
+                if u != 0.0 {
+                    w.x[i as usize] -= l * u;
+                }
+            }
+        }
+        self.upper.push_column(rows.into_iter());
+        let candidates = w
+            .touched
+            .iter()
+            .filter(|&&r| w.position[r as usize] == Ix::MAX);
+        let best = candidates.fold(None, |best: Option<Ix>, &r| match best {
+            Some(b) if w.x[r as usize].abs() <= w.x[b as usize].abs() => Some(b),
+            _ => Some(r),
+        });
+        let pivot = best.map_or(0.0, |r| w.x[r as usize]);
+        let found = pivot != 0.0 && pivot.is_finite();
+        if let (Some(r), true) = (best, found) {
+            let j = self.diagonal.len() as Ix;
+            (w.position[r as usize], w.pivot_row[j as usize]) = (j, r);
+            self.diagonal.push(pivot);
+            let inverse = 1.0 / pivot;
+            let below = w
+                .touched
+                .iter()
+                .filter(|&&i| w.position[i as usize] == Ix::MAX);
+            let start = self.lower.rows.len();
+            self.lower.push_column(below.copied());
+            let lower = &self.lower.rows[start..];
+            self.lower_values
+                .extend(lower.iter().map(|&i| w.x[i as usize] * inverse));
+        }
+        for &r in &w.touched {
+            (w.x[r as usize], w.marked[r as usize]) = (0.0, false);
+        }
+        w.touched.clear();
+        found
+    }
 }
 
 impl StaticLu {
-    /// Compiles the refactorisation from a factorisation by faer's simplicial LU with partial
-    /// pivoting of A (`row_position[i]`: pivot position of row i; `col_perm[j]`: the column of
-    /// A eliminated j-th; `col_ptr`, `row_idx`: A's pattern). `None` if the factors' pattern
-    /// does not hold the elimination's updates (it always does for faer's symbolic reach).
-    pub fn from_faer(
-        lu: &faer::sparse::linalg::lu::simplicial::SimplicialLu<Ix, f64>,
-        row_position: &[Ix],
+    /// Factorises A (`col_ptr`, `row_idx`, `values`: compressed columns) with partial pivoting
+    /// in the column order `col_perm` (`col_perm[j]`: the column of A eliminated j-th), and
+    /// compiles the refactorisation on its pivots; `None` if A is singular (no non-zero pivot
+    /// left in a column).
+    pub fn pivoting(
         col_perm: &[Ix],
         (col_ptr, row_idx): (&[Ix], &[Ix]),
+        values: &[f64],
     ) -> Option<Self> {
         let n = col_perm.len();
-        let (mut upper, mut lower) = (Pattern::default(), Pattern::default());
-        let (mut upper_values, mut diagonal, mut lower_values) =
-            (Vec::new(), Vec::with_capacity(n), Vec::new());
-        for j in 0..n {
-            let (u, d, l) = faer_column(lu, j);
-            upper.push_column(u.iter().map(|e| e.0));
-            upper_values.extend(u.iter().map(|e| e.1));
-            diagonal.push(d);
-            lower.push_column(l.iter().map(|e| e.0));
-            lower_values.extend(l.iter().map(|e| e.1));
+        let mut columns = Columns::default();
+        let mut work = ColumnWork {
+            position: vec![Ix::MAX; n],
+            pivot_row: vec![Ix::MAX; n],
+            x: vec![0.0; n],
+            marked: vec![false; n],
+            touched: Vec::new(),
+            pending: std::collections::BinaryHeap::new(),
+        };
+        for &a in col_perm {
+            let entries = col_ptr[a as usize] as usize..col_ptr[a as usize + 1] as usize;
+            let column = (&row_idx[entries.clone()], &values[entries]);
+            columns.eliminate(column, &mut work).then_some(())?;
         }
+        let position = work.position;
+        // L's rows from rows of A to their pivot positions.
+        for r in &mut columns.lower.rows {
+            *r = position[*r as usize];
+        }
+        let Columns {
+            upper,
+            upper_values,
+            diagonal,
+            lower,
+            lower_values,
+        } = columns;
         let mut lu = Self {
-            row_position: row_position.to_vec(),
+            row_position: position,
             col_perm: col_perm.to_vec(),
             upper,
             lower,
