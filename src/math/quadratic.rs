@@ -311,6 +311,7 @@ impl QuadraticBank {
     }
 
     /// The constant and the term lists of function `f`.
+    #[inline]
     fn terms(&self, f: usize) -> (f64, &LinearTerms, &BilinearTerms) {
         let [l0, l1, b0, b1] = self.spans[f].map(|i| i as usize);
         (
@@ -399,8 +400,17 @@ impl QuadraticBank {
             // SAFETY: every term's index is at most `largest` (push), below q.len().
             unsafe { *q.get_unchecked(k) }
         };
-        for (f, v) in (first..).zip(out) {
-            let (constant, linear, bilinear) = self.terms(f);
+        let functions = first..first + out.len();
+        let spans = self.spans[functions.clone()].iter();
+        for ((span, &constant), v) in spans.zip(&self.constant[functions]).zip(out) {
+            let [l0, l1, b0, b1] = span.map(|i| i as usize);
+            // SAFETY: push makes every span a range of the term lists it appends to.
+            let (linear, bilinear) = unsafe {
+                (
+                    self.linear.get_unchecked(l0..l1),
+                    self.bilinear.get_unchecked(b0..b1),
+                )
+            };
             let linear: f64 = linear.iter().map(|&(k, g)| g * at(k)).sum();
             let bilinear: f64 = bilinear.iter().map(|&(i, j, h)| h * at(i) * at(j)).sum();
             *v = constant + linear + bilinear;

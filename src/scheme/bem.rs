@@ -121,6 +121,9 @@ pub struct BemStepper<'s> {
     /// rows are.
     bank: QuadraticBank,
     segments: Vec<Segment>,
+    /// The eliminated constraints: the packed ones as runs [bank index, count, row] of
+    /// consecutive functions and rows, and the indices of the others.
+    eliminated: (Vec<[usize; 3]>, Vec<usize>),
     /// The reduced unknowns of the Newton iteration, if the step is reduced.
     reduction: Option<Reduction>,
     /// The reduced iteration's frame, kept between steps.
@@ -156,6 +159,7 @@ struct Segment {
     eliminated: bool,
 }
 
+#[derive(Clone, Copy)]
 enum Packed {
     /// Evaluated through the constraint's own `add_step_residual`.
     No,
@@ -163,6 +167,26 @@ enum Packed {
     Rows(usize),
     /// a sin Θ − b cos Θ with a at this bank index and b after it.
     Product { theta: usize, a: usize },
+}
+
+/// The eliminated constraints of [`BemStepper::eliminated`]: the packed rows merged into runs
+/// of consecutive bank functions and rows (one bank call for a chain of bodies), and the
+/// constraints evaluated through their own `value`.
+fn eliminated_runs(segments: &[Segment]) -> (Vec<[usize; 3]>, Vec<usize>) {
+    let (mut runs, mut others): (Vec<[usize; 3]>, _) = (Vec::new(), Vec::new());
+    for (k, s) in segments.iter().enumerate().filter(|(_, s)| s.eliminated) {
+        match (s.packed, runs.last_mut()) {
+            (Packed::Rows(first), Some([f, count, row]))
+                if *f + *count == first && *row + *count == s.row =>
+            {
+                *count += s.rows
+            }
+            (Packed::Rows(first), _) => runs.push([first, s.rows, s.row]),
+            (Packed::Product { .. }, _) => {}
+            (Packed::No, _) => others.push(k),
+        }
+    }
+    (runs, others)
 }
 
 impl<'s> BemStepper<'s> {
@@ -207,6 +231,7 @@ impl<'s> BemStepper<'s> {
         for k in reduction.iter().flat_map(|r| r.eliminated()) {
             segments[k].eliminated = true;
         }
+        let eliminated = eliminated_runs(&segments);
         let size = reduction.as_ref().map_or(n + m, |r| r.unknowns());
         // Torque limits and redundant drives solve the full step from the full guesses.
         let plain = system.servo_count() == system.actuators.len()
@@ -220,6 +245,7 @@ impl<'s> BemStepper<'s> {
             mean_residual_scale,
             bank,
             segments,
+            eliminated,
             solver: Box::new(FaerDenseLu),
             residual_scale,
             matrix: DenseMatrix::zeros(0, 0),
@@ -556,21 +582,18 @@ impl<'s> BemStepper<'s> {
     }
 
     /// Φ(q_{n+1}) of the eliminated constraints into their rows of the frame's residual, from
-    /// the packed bank where they are there.
+    /// the packed bank where they are there (a left-out angle's row is set where it is closed,
+    /// [`Reduction::close_angles`]).
     fn eliminated_values(&self, f: &mut Frame) {
         let n = self.system.dim();
-        let (q1, bank) = (&f.x[..n], &self.bank);
-        for (c, s) in self.system.constraints.iter().zip(&self.segments) {
-            if !s.eliminated {
-                continue;
-            }
-            let rows = &mut f.r[n + s.row..n + s.row + s.rows];
-            match s.packed {
-                Packed::Rows(first) => bank.values_into(first, q1, rows),
-                // A left-out angle's row is set where it is closed (Reduction::close_angles).
-                Packed::Product { .. } => {}
-                Packed::No => c.value(q1, rows),
-            }
+        let (q1, r) = (&f.x[..n], &mut f.r[n..]);
+        let (runs, others) = &self.eliminated;
+        for &[first, count, row] in runs {
+            self.bank.values_into(first, q1, &mut r[row..row + count]);
+        }
+        for &k in others {
+            let s = &self.segments[k];
+            self.system.constraints[k].value(q1, &mut r[s.row..s.row + s.rows]);
         }
     }
 
