@@ -117,6 +117,8 @@ pub struct Reduction {
     unknowns: usize,
     /// Per reduced coordinate 1/(2 M) of its row.
     residual_scale: Vec<f64>,
+    /// Number of coordinates q.
+    dim: usize,
 }
 
 /// The full unknowns and residual at one reduced point, and the weights of its map.
@@ -235,6 +237,7 @@ impl Reduction {
             coordinates: 0,
             unknowns: 0,
             residual_scale: Vec::new(),
+            dim: n,
         };
         let rigidity: Vec<usize> = system
             .rotors
@@ -242,7 +245,50 @@ impl Reduction {
             .map(|r| n + row_of(r.rigidity))
             .collect();
         reduction.number(system, &role, (residual_scale, &rigidity));
+        assert!(
+            reduction.indices_valid(),
+            "the reduction's indices are in range"
+        );
         Some(reduction)
+    }
+
+    /// Whether every index that [`Reduction::expand`], [`Reduction::matrix_weights`] and
+    /// [`Reduction::project`] read without checks is in range for a frame of this reduction
+    /// (checked once, when it is made: those loops are a sixth of a step on short chains, and
+    /// their checks a third of their instructions).
+    fn indices_valid(&self) -> bool {
+        let (full, entries, n) = (self.ptr.len() - 1, self.index.len(), self.dim);
+        let one_entry = |i: usize| {
+            i < full && self.ptr[i] < self.ptr[i + 1] && self.ptr[i + 1] as usize <= entries
+        };
+        let slots = (self.slots.iter()).all(|s| {
+            s.directors + 3 < n
+                && s.angle < self.unknowns
+                && (s.directors..s.directors + 4).all(one_entry)
+        });
+        let dependents = self.dependents.iter().all(|d| {
+            let terms = self.terms.get(d.terms.clone());
+            d.coordinate < n && terms.is_some_and(|t| t.iter().all(|&(t, _)| t < n))
+        });
+        let updates = (self.updates.iter())
+            .all(|&(to, from, _)| ((to & !FIRST) as usize) < entries && (from as usize) < entries);
+        slots && dependents && updates && self.slopes.len() == self.terms.len()
+    }
+
+    /// Panics unless `frame` has the sizes of this reduction's frames (and q_n and u theirs):
+    /// with [`Reduction::indices_valid`], what lets the loops index without checks.
+    fn check_sizes(&self, frame: &Frame, q0: &[f64], u: &[f64]) {
+        let (full, entries, n) = (self.ptr.len() - 1, self.index.len(), self.dim);
+        assert!(
+            frame.x.len() == full
+                && frame.r.len() == full
+                && [frame.dq.len(), frame.carried.len(), q0.len()] == [n; 3]
+                && [frame.left.len(), frame.right.len()] == [entries; 2]
+                && frame.turn_rates.len() == self.slots.len()
+                && frame.offsets.len() == self.dependents.len()
+                && u.len() >= self.unknowns,
+            "a frame, q_n and reduced unknowns of this reduction's sizes"
+        );
     }
 
     /// The reduced indices of the kept unknowns and angles, the entries of every full unknown
@@ -454,6 +500,7 @@ impl Reduction {
     /// tolerance. Each centre's step also takes up its joint's residual Φ(q_n), so the joints
     /// do not drift.
     pub fn expand(&self, q0: &[f64], u: &[f64], frame: &mut Frame) {
+        self.check_sizes(frame, q0, u);
         let n = frame.dq.len();
         for &(f, r, len) in &self.runs {
             if f < n {
@@ -467,33 +514,42 @@ impl Reduction {
             }
         }
         for (s, rate) in self.slots.iter().zip(&mut frame.turn_rates) {
-            let tau = u[s.angle];
+            // SAFETY (here and below): the indices are in range (indices_valid) for vectors
+            // of these sizes (check_sizes).
+            let tau = unsafe { *u.get_unchecked(s.angle) };
             *rate = 2.0 / (1.0 + tau * tau);
             let sine = tau * *rate;
             // cos φ − 1 = −τ sin φ, without the cancellation of 1 − 2τ²/(1 + τ²) − 1.
             let versine = -tau * sine;
             for d in [s.directors, s.directors + 2] {
-                let old = [q0[d], q0[d + 1]];
-                let step = [
-                    versine * old[0] - sine * old[1],
-                    versine * old[1] + sine * old[0],
-                ];
-                frame.dq[d..d + 2].copy_from_slice(&step);
-                frame.x[d] = old[0] + step[0];
-                frame.x[d + 1] = old[1] + step[1];
-                let (e, f) = (self.ptr[d] as usize, self.ptr[d + 1] as usize);
-                frame.left[e] = -(old[1] + 0.5 * step[1]);
-                frame.left[f] = old[0] + 0.5 * step[0];
+                unsafe {
+                    let old = [*q0.get_unchecked(d), *q0.get_unchecked(d + 1)];
+                    let step = [
+                        versine * old[0] - sine * old[1],
+                        versine * old[1] + sine * old[0],
+                    ];
+                    *frame.dq.get_unchecked_mut(d) = step[0];
+                    *frame.dq.get_unchecked_mut(d + 1) = step[1];
+                    *frame.x.get_unchecked_mut(d) = old[0] + step[0];
+                    *frame.x.get_unchecked_mut(d + 1) = old[1] + step[1];
+                    let e = *self.ptr.get_unchecked(d) as usize;
+                    let f = *self.ptr.get_unchecked(d + 1) as usize;
+                    *frame.left.get_unchecked_mut(e) = -(old[1] + 0.5 * step[1]);
+                    *frame.left.get_unchecked_mut(f) = old[0] + 0.5 * step[0];
+                }
             }
         }
         for (d, &offset) in self.dependents.iter().zip(&frame.offsets) {
-            let sum: f64 = self.terms[d.terms.clone()]
-                .iter()
-                .map(|&(t, g)| g * frame.dq[t])
+            let terms = unsafe { self.terms.get_unchecked(d.terms.clone()) };
+            let dq = &frame.dq;
+            let sum: f64 = (terms.iter())
+                .map(|&(t, g)| g * unsafe { *dq.get_unchecked(t) })
                 .sum();
             let step = -(offset + sum) * d.inverse;
-            frame.dq[d.coordinate] = step;
-            frame.x[d.coordinate] = q0[d.coordinate] + step;
+            unsafe {
+                *frame.dq.get_unchecked_mut(d.coordinate) = step;
+                *frame.x.get_unchecked_mut(d.coordinate) = *q0.get_unchecked(d.coordinate) + step;
+            }
         }
     }
 
@@ -501,21 +557,37 @@ impl Reduction {
     /// weights, at the reduced point the frame was expanded to (the Newton matrix needs them,
     /// the residual not).
     pub fn matrix_weights(&self, frame: &mut Frame) {
+        assert_eq!(
+            frame.x.len(),
+            self.ptr.len() - 1,
+            "a frame of this reduction"
+        );
+        assert!([frame.left.len(), frame.right.len()] == [self.index.len(); 2]);
         for (s, &w) in self.slots.iter().zip(&frame.turn_rates) {
             for d in [s.directors, s.directors + 2] {
-                let (e, f) = (self.ptr[d] as usize, self.ptr[d + 1] as usize);
-                (frame.right[e], frame.right[f]) = (-w * frame.x[d + 1], w * frame.x[d]);
+                // SAFETY (here and below): the indices are in range (indices_valid) for
+                // vectors of these sizes (the assertions above).
+                unsafe {
+                    let e = *self.ptr.get_unchecked(d) as usize;
+                    let f = *self.ptr.get_unchecked(d + 1) as usize;
+                    *frame.right.get_unchecked_mut(e) = -w * *frame.x.get_unchecked(d + 1);
+                    *frame.right.get_unchecked_mut(f) = w * *frame.x.get_unchecked(d);
+                }
             }
         }
         let (left, right) = (&mut frame.left, &mut frame.right);
         for &(to, from, slope) in &self.updates {
             let (at, from) = ((to & !FIRST) as usize, from as usize);
-            let (l, r) = (slope * left[from], slope * right[from]);
-            if to & FIRST != 0 {
-                (left[at], right[at]) = (l, r);
-            } else {
-                left[at] += l;
-                right[at] += r;
+            unsafe {
+                let l = slope * *left.get_unchecked(from);
+                let r = slope * *right.get_unchecked(from);
+                let (left_at, right_at) = (left.get_unchecked_mut(at), right.get_unchecked_mut(at));
+                if to & FIRST != 0 {
+                    (*left_at, *right_at) = (l, r);
+                } else {
+                    *left_at += l;
+                    *right_at += r;
+                }
             }
         }
     }
@@ -536,16 +608,27 @@ impl Reduction {
     /// [`Reduction::expand`]'s recursion, from the leaves in, into the frame's `carried`
     /// rows), then each angle's row is Σ J d_{n+1/2} · r_d over its body's directors.
     pub fn project(&self, frame: &mut Frame, out: &mut [f64]) {
+        assert!(
+            frame.carried.len() == self.dim
+                && [frame.left.len(), frame.r.len()] == [self.index.len(), self.ptr.len() - 1]
+        );
+        assert!(
+            out.len() >= self.unknowns,
+            "reduced unknowns of this reduction's size"
+        );
         let n = frame.carried.len();
         frame.carried.copy_from_slice(&frame.r[..n]);
         let carried = &mut frame.carried;
         for d in self.dependents.iter().rev() {
-            let f = carried[d.coordinate];
-            for (&(t, _), &slope) in self.terms[d.terms.clone()]
-                .iter()
-                .zip(&self.slopes[d.terms.clone()])
-            {
-                carried[t] += slope * f;
+            // SAFETY (here and below): the indices are in range (indices_valid) for vectors
+            // of these sizes (the assertions above).
+            unsafe {
+                let f = *carried.get_unchecked(d.coordinate);
+                let terms = self.terms.get_unchecked(d.terms.clone());
+                let slopes = self.slopes.get_unchecked(d.terms.clone());
+                for (&(t, _), &slope) in terms.iter().zip(slopes) {
+                    *carried.get_unchecked_mut(t) += slope * f;
+                }
             }
         }
         for &(f, r, len) in &self.runs {
@@ -558,9 +641,13 @@ impl Reduction {
         }
         for s in &self.slots {
             let d = s.directors;
-            out[s.angle] = (d..d + 4)
-                .map(|i| frame.left[self.ptr[i] as usize] * carried[i])
-                .sum();
+            let weighted = |i: usize| unsafe {
+                *frame
+                    .left
+                    .get_unchecked(*self.ptr.get_unchecked(i) as usize)
+                    * *carried.get_unchecked(i)
+            };
+            unsafe { *out.get_unchecked_mut(s.angle) = (d..d + 4).map(weighted).sum() };
         }
     }
 
