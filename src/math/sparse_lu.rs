@@ -57,6 +57,22 @@ impl Pattern {
         self.ptr[j] as usize..self.ptr[j + 1] as usize
     }
 
+    /// [`Pattern::range`] without checks.
+    ///
+    /// # Safety
+    /// j < the number of columns of a pattern that is [`Pattern::valid`].
+    unsafe fn range_unchecked(&self, j: usize) -> std::ops::Range<usize> {
+        unsafe { *self.ptr.get_unchecked(j) as usize..*self.ptr.get_unchecked(j + 1) as usize }
+    }
+
+    /// Whether the pattern has `n` columns whose ranges ascend from 0 to its rows' count.
+    fn valid(&self, n: usize) -> bool {
+        self.ptr.len() == n + 1
+            && self.ptr[0] == 0
+            && self.ptr.windows(2).all(|w| w[0] <= w[1])
+            && self.ptr[n] as usize == self.rows.len()
+    }
+
     fn push_column(&mut self, rows: impl Iterator<Item = Ix>) {
         if self.ptr.is_empty() {
             self.ptr.push(0);
@@ -284,8 +300,8 @@ impl StaticLu {
         let within = |v: &[Ix], bound: usize| v.iter().all(|&i| (i as usize) < bound);
         self.work.len() == n
             && self.row_position.len() == n
-            && self.upper.ptr.len() == n + 1
-            && self.lower.ptr.len() == n + 1
+            && self.upper.valid(n)
+            && self.lower.valid(n)
             && len == self.upper.rows.len() + n + self.lower.rows.len()
             && within(&self.upper.rows, n)
             && within(&self.lower.rows, n)
@@ -327,19 +343,27 @@ impl StaticLu {
 
     /// The refactorisation into `f` (the factors' entries, taken out of `self`).
     fn eliminate(&self, f: &mut [f64], a_values: &[f64]) -> bool {
+        let n = self.col_perm.len();
+        assert_eq!(f.len(), self.upper.rows.len() + n + self.lower.rows.len());
         f.fill(0.0);
         for (&t, &v) in self.a_target.iter().zip(a_values) {
             f[t as usize] += v;
         }
         let mut op = 0;
-        for j in 0..self.col_perm.len() {
-            for p in self.upper.range(j) {
-                let (u, end) = (f[p], self.ops_end[p] as usize);
+        for j in 0..n {
+            // SAFETY (this loop): j < n, the patterns are valid, every entry p of U is below
+            // ops_end.len() = sources.len(), the updates' ends ascend to ops.len(), and every
+            // target and source is below values.len() = f.len() (indices_valid, checked when
+            // the factors were compiled).
+            for p in unsafe { self.upper.range_unchecked(j) } {
+                let (u, end) = unsafe { (*f.get_unchecked(p), *self.ops_end.get_unchecked(p)) };
+                let end = end as usize;
                 if u != 0.0 {
-                    let source = self.sources[p] as usize;
-                    for (i, &t) in self.ops[op..end].iter().enumerate() {
-                        // SAFETY: every target and source is below values.len()
-                        // (indices_valid, checked when the factors were compiled).
+                    let source = unsafe { *self.sources.get_unchecked(p) } as usize;
+                    for (i, &t) in unsafe { self.ops.get_unchecked(op..end) }
+                        .iter()
+                        .enumerate()
+                    {
                         unsafe {
                             let x = *f.get_unchecked(source + i);
                             *f.get_unchecked_mut(t as usize) -= x * u;
@@ -348,14 +372,16 @@ impl StaticLu {
                 }
                 op = end;
             }
-            let pivot = f[self.diagonal(j)];
+            let pivot = unsafe { *f.get_unchecked(self.diagonal(j)) };
             if pivot == 0.0 || !pivot.is_finite() {
                 return false;
             }
             // The column scaled and its largest entry found in one pass.
             let inverse = 1.0 / pivot;
             let mut largest = 0.0_f64;
-            for x in &mut f[self.below(j)] {
+            let below = unsafe { self.lower.range_unchecked(j) };
+            let offset = self.upper.rows.len() + n;
+            for x in unsafe { f.get_unchecked_mut(offset + below.start..offset + below.end) } {
                 largest = largest.max(x.abs());
                 *x *= inverse;
             }
@@ -375,23 +401,29 @@ impl StaticLu {
             y[p as usize] = v;
         }
         let f = &self.values;
-        for k in 0..y.len() {
-            let yk = y[k];
+        let n = y.len();
+        let offset = self.upper.rows.len() + n;
+        // SAFETY (both loops): k, j < n = y.len(), the patterns are valid, their entries are
+        // below values.len() in the layout of `values`, and every row is below n
+        // (indices_valid).
+        for k in 0..n {
+            let yk = unsafe { *y.get_unchecked(k) };
             if yk != 0.0 {
-                let rows = &self.lower.rows[self.lower.range(k)];
-                for (&i, &l) in rows.iter().zip(&f[self.below(k)]) {
-                    // SAFETY: every row is below n = y.len() (indices_valid).
+                let below = unsafe { self.lower.range_unchecked(k) };
+                let rows = unsafe { self.lower.rows.get_unchecked(below.clone()) };
+                let l = unsafe { f.get_unchecked(offset + below.start..offset + below.end) };
+                for (&i, &l) in rows.iter().zip(l) {
                     unsafe { *y.get_unchecked_mut(i as usize) -= l * yk };
                 }
             }
         }
-        for j in (0..y.len()).rev() {
-            let yj = y[j] / f[self.diagonal(j)];
-            y[j] = yj;
+        for j in (0..n).rev() {
+            let yj = unsafe { *y.get_unchecked(j) / *f.get_unchecked(self.diagonal(j)) };
+            unsafe { *y.get_unchecked_mut(j) = yj };
             if yj != 0.0 {
-                let above = self.upper.range(j);
-                for (&i, &u) in self.upper.rows[above.clone()].iter().zip(&f[above]) {
-                    // SAFETY: as above.
+                let above = unsafe { self.upper.range_unchecked(j) };
+                let rows = unsafe { self.upper.rows.get_unchecked(above.clone()) };
+                for (&i, &u) in rows.iter().zip(unsafe { f.get_unchecked(above) }) {
                     unsafe { *y.get_unchecked_mut(i as usize) -= u * yj };
                 }
             }
