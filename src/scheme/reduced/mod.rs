@@ -513,12 +513,17 @@ impl Reduction {
                 frame.x[f..f + len].copy_from_slice(&u[r..r + len]);
             }
         }
+        // The turn rates first, in a loop of their own: the divisions then follow one another
+        // instead of each waiting in the turn's dependency chain.
         for (s, rate) in self.slots.iter().zip(&mut frame.turn_rates) {
             // SAFETY (here and below): the indices are in range (indices_valid) for vectors
             // of these sizes (check_sizes).
             let tau = unsafe { *u.get_unchecked(s.angle) };
             *rate = 2.0 / (1.0 + tau * tau);
-            let sine = tau * *rate;
+        }
+        for (s, &rate) in self.slots.iter().zip(&frame.turn_rates) {
+            let tau = unsafe { *u.get_unchecked(s.angle) };
+            let sine = tau * rate;
             // cos φ − 1 = −τ sin φ, without the cancellation of 1 − 2τ²/(1 + τ²) − 1.
             let versine = -tau * sine;
             for d in [s.directors, s.directors + 2] {
