@@ -36,7 +36,7 @@ use crate::math::linalg::{
 use crate::math::quadratic::{Mid, QuadraticBank};
 use crate::model::System;
 use crate::model::joints::angle::product_step_residual;
-use crate::scheme::predictor::Guess;
+use crate::scheme::predictor::{Entries, Guess};
 use crate::scheme::reduced::{Frame, Reduction};
 pub use crate::scheme::solution::{StepError, StepSolution};
 
@@ -129,7 +129,7 @@ pub struct BemStepper<'s> {
     /// The reduced iteration's frame, kept between steps.
     frame: Option<Frame>,
     /// The entries of the guesses of q_{n+1} and λ̄ that a step reads, if not all.
-    reads: Option<(Vec<usize>, Vec<usize>)>,
+    reads: Option<(Entries, Entries)>,
     /// The Newton iteration's work vectors, kept between steps.
     work: Work,
     /// Vectors handed back by the caller ([`BemStepper::spare`]), storage for the solutions.
@@ -236,8 +236,11 @@ impl<'s> BemStepper<'s> {
         // Torque limits and redundant drives solve the full step from the full guesses.
         let plain = system.servo_count() == system.actuators.len()
             && system.actuators.iter().all(|a| !a.is_limited());
-        let reads = (reduction.as_ref().filter(|_| plain))
-            .map(|r| r.guess_reads(n, system.constraint_count()));
+        let reads = (reduction.as_ref().filter(|_| plain)).map(|r| {
+            let (q, lambda) = r.guess_reads(n, system.constraint_count());
+            let ascending = |list| Entries::new(list).expect("guess_reads ascends strictly");
+            (ascending(q), ascending(lambda))
+        });
         let mean_residual_scale = residual_scale.iter().sum::<f64>() / n.max(1) as f64;
         Self {
             system,
@@ -271,8 +274,8 @@ impl<'s> BemStepper<'s> {
 
     /// The entries of the guesses of q_{n+1} and λ̄ that [`BemStepper::step`] reads, if it
     /// reads fewer than all ([`Reduction::guess_reads`]); the others may be anything.
-    pub fn guess_reads(&self) -> Option<(&[usize], &[usize])> {
-        self.reads.as_ref().map(|(q, l)| (&q[..], &l[..]))
+    pub fn guess_reads(&self) -> Option<(&Entries, &Entries)> {
+        self.reads.as_ref().map(|(q, l)| (q, l))
     }
 
     /// Whether factorisations are kept across steps as chord matrices.

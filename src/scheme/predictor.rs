@@ -32,6 +32,24 @@ pub enum Guess {
     Positions,
 }
 
+/// Entries of a vector, strictly ascending (checked when made): those of a guess that a step
+/// reads, the only ones [`Predictor::guesses`] then extrapolates. The order makes the largest
+/// the last, so the bound of every entry is checked in one comparison per step.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Entries(Vec<usize>);
+
+impl Entries {
+    /// The entries `list`, if it ascends strictly.
+    pub fn new(list: Vec<usize>) -> Option<Self> {
+        list.windows(2).all(|w| w[0] < w[1]).then_some(Self(list))
+    }
+
+    /// The entries, ascending.
+    pub fn as_slice(&self) -> &[usize] {
+        &self.0
+    }
+}
+
 /// The last states' positions, velocities and multipliers, oldest first.
 pub type Histories<'a> = (&'a [Vec<f64>], &'a [Vec<f64>], &'a [Vec<f64>]);
 
@@ -80,8 +98,8 @@ fn extrapolate_into(history: &[Vec<f64>], out: &mut Vec<f64>) {
 
 /// [`extrapolate_into`] of the entries `only` if given, each the same sum in the
 /// same order; the other entries of `out` are NaN, so that a reader of them fails at once.
-fn extrapolate_entries(history: &[Vec<f64>], only: Option<&[usize]>, out: &mut Vec<f64>) {
-    let Some(only) = only else {
+fn extrapolate_entries(history: &[Vec<f64>], only: Option<&Entries>, out: &mut Vec<f64>) {
+    let Some(Entries(only)) = only else {
         return extrapolate_into(history, out);
     };
     let (weights, history) = weights(history);
@@ -90,8 +108,8 @@ fn extrapolate_entries(history: &[Vec<f64>], only: Option<&[usize]>, out: &mut V
         out.clear();
         out.resize(len, f64::NAN);
     }
-    // One pass over `only` bounds every entry (its order is free: a public caller's).
-    let largest = only.iter().copied().max();
+    // The last entry is the largest (Entries ascend).
+    let largest = only.last().copied();
     if largest.is_some_and(|i| history.iter().any(|h| h.len() <= i)) {
         panic!("an entry to extrapolate beyond a state's length");
     }
@@ -132,7 +150,7 @@ impl Predictor {
     /// The guess of q_{n+1} from the last (up to four) positions `q` and velocities `v`
     /// (oldest first) and the step `dt`; at the start (one state) q_n + Δt v_n. Where the
     /// positions' polynomial alone is used, only the entries `only` if given, the others NaN.
-    fn guess(&mut self, q: &[Vec<f64>], v: &[Vec<f64>], dt: f64, only: Option<&[usize]>) -> &[f64] {
+    fn guess(&mut self, q: &[Vec<f64>], v: &[Vec<f64>], dt: f64, only: Option<&Entries>) -> &[f64] {
         let (qn, vn) = (&q[q.len() - 1], &v[v.len() - 1]);
         self.competing = self.adaptive && q.len() > 1;
         let only = only.filter(|_| !self.adaptive);
@@ -165,7 +183,7 @@ impl Predictor {
         &mut self,
         (q, v, lambda): Histories<'_>,
         dt: f64,
-        reads: Option<(&[usize], &[usize])>,
+        reads: Option<(&Entries, &Entries)>,
     ) -> (&[f64], &[f64]) {
         extrapolate_entries(lambda, reads.map(|r| r.1), &mut self.multipliers);
         self.guess(q, v, dt, reads.map(|r| r.0));
