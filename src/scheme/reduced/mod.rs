@@ -272,7 +272,8 @@ impl Reduction {
         });
         let updates = (self.updates.iter())
             .all(|&(to, from, _)| ((to & !FIRST) as usize) < entries && (from as usize) < entries);
-        slots && dependents && updates && self.slopes.len() == self.terms.len()
+        let sizes = n <= full && self.slopes.len() == self.terms.len();
+        slots && dependents && updates && sizes
     }
 
     /// Panics unless `frame` has the sizes of this reduction's frames (and q_n and u theirs):
