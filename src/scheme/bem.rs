@@ -236,11 +236,8 @@ impl<'s> BemStepper<'s> {
         // Torque limits and redundant drives solve the full step from the full guesses.
         let plain = system.servo_count() == system.actuators.len()
             && system.actuators.iter().all(|a| !a.is_limited());
-        let reads = (reduction.as_ref().filter(|_| plain)).map(|r| {
-            let (q, lambda) = r.guess_reads(n, system.constraint_count());
-            let ascending = |list| Entries::new(list).expect("guess_reads ascends strictly");
-            (ascending(q), ascending(lambda))
-        });
+        let reads = (reduction.as_ref().filter(|_| plain))
+            .map(|r| r.guess_reads(n, system.constraint_count()));
         let mean_residual_scale = residual_scale.iter().sum::<f64>() / n.max(1) as f64;
         Self {
             system,
@@ -558,6 +555,8 @@ impl<'s> BemStepper<'s> {
             }
             _ => unreachable!("a left-out angle is packed as a product"),
         });
+        // Without entry-wise reads (torque limits, redundant drives) the full step follows and
+        // reads every multiplier.
         if self.settings.multipliers || self.reads.is_none() {
             red.recover_multipliers(f);
         } else {

@@ -37,6 +37,7 @@
 
 use crate::math::linalg::{Sink, WeightedMap};
 use crate::model::System;
+use crate::scheme::predictor::Entries;
 
 pub mod tree;
 
@@ -276,19 +277,17 @@ impl Reduction {
         slots && dependents && updates && sizes
     }
 
-    /// Panics unless `frame` has the sizes of this reduction's frames (and q_n and u theirs):
-    /// with [`Reduction::indices_valid`], what lets the loops index without checks.
-    fn check_sizes(&self, frame: &Frame, q0: &[f64], u: &[f64]) {
+    /// Panics unless `frame` has the sizes of this reduction's frames: with
+    /// [`Reduction::indices_valid`], what lets the loops index without checks.
+    fn check_frame(&self, frame: &Frame) {
         let (full, entries, n) = (self.ptr.len() - 1, self.index.len(), self.dim);
         assert!(
-            frame.x.len() == full
-                && frame.r.len() == full
-                && [frame.dq.len(), frame.carried.len(), q0.len()] == [n; 3]
+            [frame.x.len(), frame.r.len()] == [full; 2]
+                && [frame.dq.len(), frame.carried.len()] == [n; 2]
                 && [frame.left.len(), frame.right.len()] == [entries; 2]
                 && frame.turn_rates.len() == self.slots.len()
-                && frame.offsets.len() == self.dependents.len()
-                && u.len() >= self.unknowns,
-            "a frame, q_n and reduced unknowns of this reduction's sizes"
+                && frame.offsets.len() == self.dependents.len(),
+            "a frame of this reduction's sizes"
         );
     }
 
@@ -465,7 +464,7 @@ impl Reduction {
     /// read, ascending (`n` coordinates, `m` constraint rows): the kept coordinates and
     /// multipliers, each rotor's d1 (its turn) and the left-out angles (their branch). The
     /// others follow from the reduced unknowns or are recovered after convergence.
-    pub fn guess_reads(&self, n: usize, m: usize) -> (Vec<usize>, Vec<usize>) {
+    pub fn guess_reads(&self, n: usize, m: usize) -> (Entries, Entries) {
         let mut q: Vec<usize> = (self.slots.iter())
             .flat_map(|s| [s.directors, s.directors + 1])
             .collect();
@@ -481,7 +480,10 @@ impl Reduction {
             }
         }
         q.sort_unstable();
-        (q, lambda)
+        // Each entry once: a rotor's directors, a left-out angle and a kept coordinate are
+        // different unknowns, and the runs ascend.
+        let ascending = |list| Entries::new(list).expect("the read entries ascend strictly");
+        (ascending(q), ascending(lambda))
     }
 
     /// 1/(2 M) of each reduced coordinate's row: a kept coordinate's own, an angle's
@@ -501,7 +503,11 @@ impl Reduction {
     /// tolerance. Each centre's step also takes up its joint's residual Φ(q_n), so the joints
     /// do not drift.
     pub fn expand(&self, q0: &[f64], u: &[f64], frame: &mut Frame) {
-        self.check_sizes(frame, q0, u);
+        self.check_frame(frame);
+        assert!(
+            q0.len() == self.dim && u.len() >= self.unknowns,
+            "q_n and u of this size"
+        );
         let n = frame.dq.len();
         for &(f, r, len) in &self.runs {
             if f < n {
@@ -518,7 +524,7 @@ impl Reduction {
         // instead of each waiting in the turn's dependency chain.
         for (s, rate) in self.slots.iter().zip(&mut frame.turn_rates) {
             // SAFETY (here and below): the indices are in range (indices_valid) for vectors
-            // of these sizes (check_sizes).
+            // of these sizes (check_frame and the assertion above).
             let tau = unsafe { *u.get_unchecked(s.angle) };
             *rate = 2.0 / (1.0 + tau * tau);
         }
@@ -563,16 +569,11 @@ impl Reduction {
     /// weights, at the reduced point the frame was expanded to (the Newton matrix needs them,
     /// the residual not).
     pub fn matrix_weights(&self, frame: &mut Frame) {
-        assert_eq!(
-            frame.x.len(),
-            self.ptr.len() - 1,
-            "a frame of this reduction"
-        );
-        assert!([frame.left.len(), frame.right.len()] == [self.index.len(); 2]);
+        self.check_frame(frame);
         for (s, &w) in self.slots.iter().zip(&frame.turn_rates) {
             for d in [s.directors, s.directors + 2] {
                 // SAFETY (here and below): the indices are in range (indices_valid) for
-                // vectors of these sizes (the assertions above).
+                // vectors of these sizes (check_frame).
                 unsafe {
                     let e = *self.ptr.get_unchecked(d) as usize;
                     let f = *self.ptr.get_unchecked(d + 1) as usize;
@@ -614,20 +615,14 @@ impl Reduction {
     /// [`Reduction::expand`]'s recursion, from the leaves in, into the frame's `carried`
     /// rows), then each angle's row is Σ J d_{n+1/2} · r_d over its body's directors.
     pub fn project(&self, frame: &mut Frame, out: &mut [f64]) {
-        assert!(
-            frame.carried.len() == self.dim
-                && [frame.left.len(), frame.r.len()] == [self.index.len(), self.ptr.len() - 1]
-        );
-        assert!(
-            out.len() >= self.unknowns,
-            "reduced unknowns of this reduction's size"
-        );
+        self.check_frame(frame);
+        assert!(out.len() >= self.unknowns, "reduced unknowns of this size");
         let n = frame.carried.len();
         frame.carried.copy_from_slice(&frame.r[..n]);
         let carried = &mut frame.carried;
         for d in self.dependents.iter().rev() {
             // SAFETY (here and below): the indices are in range (indices_valid) for vectors
-            // of these sizes (the assertions above).
+            // of these sizes (check_frame and the assertion above).
             unsafe {
                 let f = *carried.get_unchecked(d.coordinate);
                 let terms = self.terms.get_unchecked(d.terms.clone());
