@@ -313,12 +313,23 @@ impl QuadraticBank {
     /// The constant and the term lists of function `f`.
     #[inline]
     fn terms(&self, f: usize) -> (f64, &LinearTerms, &BilinearTerms) {
-        let [l0, l1, b0, b1] = self.spans[f].map(|i| i as usize);
-        (
-            self.constant[f],
-            &self.linear[l0..l1],
-            &self.bilinear[b0..b1],
-        )
+        let (linear, bilinear) = self.term_lists(self.spans[f]);
+        (self.constant[f], linear, bilinear)
+    }
+
+    /// The term lists of a function's span [l0, l1, b0, b1] (a span of `spans`).
+    #[inline]
+    fn term_lists(&self, span: [u32; 4]) -> (&LinearTerms, &BilinearTerms) {
+        let [l0, l1, b0, b1] = span.map(|i| i as usize);
+        debug_assert!(l0 <= l1 && l1 <= self.linear.len() && b0 <= b1 && b1 <= self.bilinear.len());
+        // SAFETY: push makes every span a range of the term lists it appends to, and the spans
+        // are private to the bank.
+        unsafe {
+            (
+                self.linear.get_unchecked(l0..l1),
+                self.bilinear.get_unchecked(b0..b1),
+            )
+        }
     }
 
     /// ∇f_k(q) of functions `first + k` as rows `row + k` of a matrix, k < `count`, as
@@ -402,15 +413,8 @@ impl QuadraticBank {
         };
         let functions = first..first + out.len();
         let spans = self.spans[functions.clone()].iter();
-        for ((span, &constant), v) in spans.zip(&self.constant[functions]).zip(out) {
-            let [l0, l1, b0, b1] = span.map(|i| i as usize);
-            // SAFETY: push makes every span a range of the term lists it appends to.
-            let (linear, bilinear) = unsafe {
-                (
-                    self.linear.get_unchecked(l0..l1),
-                    self.bilinear.get_unchecked(b0..b1),
-                )
-            };
+        for ((&span, &constant), v) in spans.zip(&self.constant[functions]).zip(out) {
+            let (linear, bilinear) = self.term_lists(span);
             let linear: f64 = linear.iter().map(|&(k, g)| g * at(k)).sum();
             let bilinear: f64 = bilinear.iter().map(|&(i, j, h)| h * at(i) * at(j)).sum();
             *v = constant + linear + bilinear;
